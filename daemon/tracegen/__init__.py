@@ -6,8 +6,7 @@ right arm is set by angles. Traces yield :class:`Observation` objects directly o
 written in the project's JSONL trace format.
 """
 
-from gesture_teleop.daemon.tracegen.gestures import SHAPES, blend, real_hand, real_pose
-from gesture_teleop.daemon.tracegen.hand_model import HandShape
+from gesture_teleop.daemon.tracegen.gestures import SHAPES, HandShape, blend, real_hand, real_pose
 from gesture_teleop.daemon.tracegen.script import (
     HandSpec,
     PoseSpec,

@@ -1,5 +1,9 @@
 """Joint angles of each gesture for the kinematic hand, and the real MediaPipe shapes.
 
+The hand is perception/handmodel.py's planar skeleton sized by MediaPipe's own test hands
+(real_shapes.json), so the flexions geometry.finger_flexions measures are the sums of the
+joint angles given here.
+
 The synthetic shapes are what the classes look like (seed 000, Table I): OpenPalm all
 straight, ClosedFist all flexed, PointingUp index straight, FingerGun index and thumb
 straight with the hand rolled sideways, ThumbUp thumb straight with the hand rolled so
@@ -8,11 +12,54 @@ the thumb points up.
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 
 import numpy as np
+from gesture_teleop.daemon.perception import handmodel as hm
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.tracegen.hand_model import HandShape, real_shapes
+
+SHAPES_FILE = Path(__file__).resolve().parent / "real_shapes.json"
+
+FingerAngles = tuple[float, float, float]
+HandAngles = tuple[FingerAngles, FingerAngles, FingerAngles, FingerAngles, FingerAngles]
+
+
+@cache
+def real_shapes() -> dict:
+    return json.loads(SHAPES_FILE.read_text())
+
+
+@cache
+def real_skeleton() -> hm.Skeleton:
+    """The planar skeleton (m) with the median bone lengths of the real test hands."""
+    hands = np.array([h["world_landmarks"] for h in real_shapes()["hands"].values()])
+    return hm.Skeleton.planar(np.median(hm.bone_lengths(hands), axis=0))
+
+
+@dataclass(frozen=True)
+class HandShape:
+    """Joint angles (rad) per finger, thumb first: (CMC|MCP, MCP|PIP, IP|DIP)."""
+
+    angles: HandAngles
+
+    @property
+    def flexions(self) -> tuple[float, ...]:
+        return tuple(sum(finger) for finger in self.angles)
+
+    def world(self, handedness: str = "Right", roll: float = 0.0) -> np.ndarray:
+        """(21, 3) metres, wrist at the origin, x right, y down, z away from the camera: palm
+        to the camera, fingers up, turned by ``roll`` rad in the image plane (positive turns
+        "up" toward image right; a left hand is the mirror image)."""
+        hand = hm.forward_kinematics(hm.HandPose.planar(self.angles), real_skeleton())
+        points = hand @ hm.rotation(roll, 0.0, 0.0).T
+        if handedness == "Left":
+            points[:, 0] *= -1.0
+        return points
+
 
 STRAIGHT = (0.10, 0.10, 0.05)
 CURLED = (1.50, 1.70, 0.90)

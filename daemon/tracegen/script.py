@@ -23,13 +23,8 @@ from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation, Observation
-from gesture_teleop.daemon.tracegen.gestures import ROLLS, SHAPES, real_pose
-from gesture_teleop.daemon.tracegen.hand_model import (
-    HandShape,
-    centred_world,
-    place,
-    rotate_image_plane,
-)
+from gesture_teleop.daemon.policy.geometry import PALM
+from gesture_teleop.daemon.tracegen.gestures import ROLLS, SHAPES, HandShape, real_pose
 
 Point = tuple[float, float]
 
@@ -156,18 +151,37 @@ class Trace:
 
 @lru_cache(maxsize=256)
 def _model(shape: HandShape, side: str, roll: float) -> np.ndarray:
-    model = shape.world(side)
-    if roll:
-        model = rotate_image_plane(model, roll if side == "Right" else -roll)
+    model = shape.world(side, roll)
     model.setflags(write=False)
     return model
+
+
+def place(
+    world: np.ndarray,
+    centre: tuple[float, float],
+    image_size: tuple[int, int],
+    scale: float = 2.2,
+) -> np.ndarray:
+    """Image landmarks of a hand whose palm centre is at normalized ``centre``.
+
+    ``scale`` is image heights per metre (2.2: a 9 cm palm spans ~0.2 of the height). Image
+    x and z are normalized by the width, as MediaPipe's are.
+    """
+    width, height = image_size
+    aspect = width / height
+    rel = world - world[list(PALM)].mean(axis=0)
+    image = np.empty_like(world)
+    image[:, 0] = centre[0] + rel[:, 0] * scale / aspect
+    image[:, 1] = centre[1] + rel[:, 1] * scale
+    image[:, 2] = (world[:, 2] - world[0, 2]) * scale / aspect
+    return image
 
 
 def make_hand(side: str, spec: HandSpec, u: float, image_size: tuple[int, int]) -> HandObservation:
     centre = spec.centre(u)
     if spec.landmarks is not None:
         lm = np.array(spec.landmarks, dtype=float)
-        palm = lm[[0, 5, 9, 13, 17], :2].mean(axis=0)
+        palm = lm[list(PALM), :2].mean(axis=0)
         lm[:, 0] += centre[0] - palm[0]
         lm[:, 1] += centre[1] - palm[1]
         world = None if spec.world is None or not spec.with_world else np.array(spec.world)
@@ -176,7 +190,8 @@ def make_hand(side: str, spec: HandSpec, u: float, image_size: tuple[int, int]) 
         roll = ROLLS.get(spec.gesture, 0.0) if spec.roll is None else spec.roll
         model = _model(shape, side, roll)
         lm = place(model, centre, image_size, spec.scale)
-        world = centred_world(model) if spec.with_world else None
+        # world landmarks about the hand's centre, as MediaPipe reports them
+        world = model - model.mean(axis=0) if spec.with_world else None
     if spec.anchor is not None:
         lm[:, 0] += centre[0] - lm[spec.anchor, 0]
         lm[:, 1] += centre[1] - lm[spec.anchor, 1]

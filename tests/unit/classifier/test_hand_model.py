@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from gesture_teleop.daemon.perception import datasets
 from gesture_teleop.daemon.perception import handmodel as hm
 from gesture_teleop.daemon.perception.types import Gesture
+
+# Landmarks and pixels of 24 random poses on sampled skeletons (plus the default pose), as
+# the model gave them before the synthesis and tracegen hand models were merged.
+REFERENCE = Path(__file__).with_name("handmodel_reference.npz")
 
 
 def test_bone_lengths_are_kept_whatever_the_angles() -> None:
@@ -19,6 +25,36 @@ def test_bone_lengths_are_kept_whatever_the_angles() -> None:
         np.testing.assert_allclose(lengths, sk.phalanges[f])
     thumb = np.linalg.norm(np.diff(p[list(hm.THUMB)], axis=0), axis=1)
     np.testing.assert_allclose(thumb, sk.thumb_bones)
+
+
+def test_the_synthesis_skeleton_matches_the_reference() -> None:
+    ref = np.load(REFERENCE)
+    for i in range(len(ref["points"])):
+        spread, palmar, mcp, ip, bend_dir = ref["thumb"][i]
+        pose = hm.HandPose(ref["finger_flex"][i], ref["finger_abduction"][i], spread, palmar,
+                           np.array([mcp, ip]), bend_dir)  # fmt: skip
+        sk = hm.Skeleton(ref["mcp_positions"][i], ref["phalanges"][i], ref["thumb_cmc"][i],
+                         ref["thumb_bones"][i])  # fmt: skip
+        points = hm.forward_kinematics(pose, sk)
+        np.testing.assert_allclose(points, ref["points"][i], rtol=0, atol=1e-9)
+        focal, depth = ref["focal_depth"][i]
+        cam = (points - points[hm.WRIST]) @ hm.rotation(*ref["view"][i]).T + [0.0, 0.0, depth]
+        pixels = hm.Camera(640, 480, float(focal)).project(cam, depth_gain=0.6)
+        np.testing.assert_allclose(pixels, ref["pixels"][i], rtol=0, atol=1e-9)
+    default = hm.forward_kinematics(hm.HandPose(np.zeros((4, 3))))
+    np.testing.assert_allclose(default, ref["default_points"], rtol=0, atol=1e-9)
+
+
+def test_planar_skeleton_keeps_its_bone_lengths_and_rays() -> None:
+    rng = np.random.default_rng(1)
+    lengths = rng.uniform(0.02, 0.05, (5, 4))
+    angles = rng.uniform(0.0, 1.2, (5, 3))
+    points = hm.forward_kinematics(hm.HandPose.planar(angles), hm.Skeleton.planar(lengths))
+    np.testing.assert_allclose(hm.bone_lengths(points), lengths)
+    rest = hm.forward_kinematics(hm.HandPose.planar(np.zeros((5, 3))), hm.Skeleton.planar(lengths))
+    rays = np.degrees(np.arctan2(rest[[4, 8, 12, 16, 20], 0], rest[[4, 8, 12, 16, 20], 1]))
+    np.testing.assert_allclose(rays, hm.PLANAR_RAYS_DEG)  # straight digits lie on their rays
+    assert np.allclose(rest[:, 2], 0.0)
 
 
 def test_flexion_curls_towards_the_palm() -> None:

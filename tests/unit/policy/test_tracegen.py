@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from gesture_teleop.daemon.tracegen import (
     read_jsonl,
 )
 from gesture_teleop.daemon.tracegen.derive import main as derive_main
-from gesture_teleop.daemon.tracegen.hand_model import SHAPES_FILE
+from gesture_teleop.daemon.tracegen.gestures import SHAPES_FILE
 
 from tests.unit.policy.policy_helpers import G
 
@@ -49,6 +50,15 @@ def test_kinematic_hand_flexions_are_the_given_angles(gesture):
     mid = blend(0.5).flexions
     lo, hi = SHAPES[G.OPEN_PALM].flexions, SHAPES[G.CLOSED_FIST].flexions
     assert mid == pytest.approx(tuple((a + b) / 2 for a, b in zip(lo, hi, strict=True)))
+
+
+def test_kinematic_shapes_match_the_reference():
+    """World landmarks of every gesture shape, as tracegen gave them before its hand model
+    was merged into perception/handmodel.py."""
+    reference = np.load(Path(__file__).with_name("tracegen_shapes_reference.npz"))
+    assert sorted(reference.files) == sorted(str(g) for g in SHAPES)
+    for gesture, shape in SHAPES.items():
+        np.testing.assert_allclose(shape.world("Right"), reference[str(gesture)], atol=1e-12)
 
 
 def test_pose_spec_sets_the_elbow_angle():
