@@ -86,10 +86,12 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
     if needs_trackers:
         from gesture_teleop.daemon.perception.hands import HandTracker
         from gesture_teleop.daemon.perception.models import models_from_args
+        from gesture_teleop.daemon.perception.parallel_hands import ParallelHandTracker
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
         paths = models_from_args(model_namespace(config), need_pose=needs_pose)
-        hands = HandTracker(
+        parallel = p.hand_tracker == "parallel" and p.num_hands > 1
+        hands = (ParallelHandTracker if parallel else HandTracker)(
             paths.hand,
             num_hands=p.num_hands,
             min_hand_detection_confidence=p.min_detection_confidence,

@@ -31,6 +31,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "hand_model": ("perception", "hand_model"),
     "pose_model": ("perception", "pose_model"),
     "mirror": ("perception", "mirror"),
+    "hand_tracker": ("perception", "hand_tracker"),
     "profile": ("policy", "profile"),
     "command_rate": ("loop", "command_rate_hz"),
     "heartbeat_rate": ("loop", "heartbeat_rate_hz"),
@@ -81,6 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="the camera image is mirrored (selfie view)",
+    )
+    group.add_argument(
+        "--hand-tracker",
+        choices=("parallel", "single"),
+        help="parallel: one landmarker per hand, run concurrently (default); "
+        "single: MediaPipe's own two-hand landmarker",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
     group.add_argument(

@@ -55,6 +55,38 @@ def mp_running_mode(running_mode: RunningMode):
     return modes[running_mode]
 
 
+def landmark_array(points) -> np.ndarray:
+    """MediaPipe's list of landmarks -> (21, 3) float32."""
+    return np.array([(p.x, p.y, p.z) for p in points], dtype=np.float32)
+
+
+def label_hands(
+    landmarks: list[np.ndarray],
+    world: list[np.ndarray],
+    mediapipe_labels: list[str],
+    scores: list[float],
+    mirror: bool,
+    continuity: HandednessTracker,
+    t_ms: float,
+) -> list[HandObservation]:
+    """Per-hand arrays + MediaPipe's labels -> operator-labelled observations kept stable
+    by ``continuity``, sorted Left first."""
+    labels = [operator_label(name, mirror=mirror) for name in mediapipe_labels]
+    centres = [lm[:, :2].mean(axis=0) for lm in landmarks]
+    labels = continuity.assign(labels, scores, centres, float(t_ms))
+    hands = [
+        HandObservation(
+            handedness=label,
+            landmarks=lm,
+            world_landmarks=world[i] if i < len(world) else None,
+            score=scores[i],
+        )
+        for i, (label, lm) in enumerate(zip(labels, landmarks, strict=True))
+    ]
+    hands.sort(key=lambda h: h.handedness)
+    return hands
+
+
 class MonotonicTimestamps:
     """VIDEO mode needs strictly increasing timestamps; equal or backward ones (a source
     that repeats a clock value) are nudged forward by 1 ms."""
@@ -154,32 +186,27 @@ class HandTracker(LandmarkerOwner):
     def observations(self, result, t_ms: int) -> list[HandObservation]:
         """A HandLandmarkerResult -> operator-labelled, continuity-checked observations
         (the post-processing step of :meth:`detect`)."""
-        landmarks = [
-            np.array([(p.x, p.y, p.z) for p in hand], dtype=np.float32)
-            for hand in result.hand_landmarks
-        ]
-        world = [
-            np.array([(p.x, p.y, p.z) for p in hand], dtype=np.float32)
-            for hand in result.hand_world_landmarks
-        ]
-        labels = [operator_label(h[0].category_name, mirror=self.mirror) for h in result.handedness]
-        scores = [float(h[0].score) for h in result.handedness]
-        centres = [lm[:, :2].mean(axis=0) for lm in landmarks]
-        if self.running_mode == "video":
-            labels = self._continuity.assign(labels, scores, centres, float(t_ms))
-        else:
-            labels = HandednessTracker(self._continuity.config).assign(labels, scores, centres, 0)
-        hands = [
-            HandObservation(
-                handedness=label,
-                landmarks=lm,
-                world_landmarks=world[i] if i < len(world) else None,
-                score=scores[i],
-            )
-            for i, (label, lm) in enumerate(zip(labels, landmarks, strict=True))
-        ]
-        hands.sort(key=lambda h: h.handedness)
-        return hands
+        return self.labelled(
+            [landmark_array(hand) for hand in result.hand_landmarks],
+            [landmark_array(hand) for hand in result.hand_world_landmarks],
+            [h[0].category_name for h in result.handedness],
+            [float(h[0].score) for h in result.handedness],
+            t_ms,
+        )
+
+    def labelled(
+        self,
+        landmarks: list[np.ndarray],
+        world: list[np.ndarray],
+        mediapipe_labels: list[str],
+        scores: list[float],
+        t_ms: int,
+    ) -> list[HandObservation]:
+        video = self.running_mode == "video"
+        continuity = self._continuity if video else HandednessTracker(self._continuity.config)
+        return label_hands(
+            landmarks, world, mediapipe_labels, scores, self.mirror, continuity, t_ms
+        )
 
     def reset(self) -> None:
         """Forget handedness continuity (e.g. after a source restart)."""

@@ -51,6 +51,9 @@ def test_file_then_env_then_flags(tmp_path: Path) -> None:
     assert config.loop.heartbeat_rate_hz == 2.0  # file beats default
     assert config.source.spec == "trace.jsonl"  # flag beats env
     assert config.perception.mirror is True
+    assert config.perception.hand_tracker == "parallel"  # the default
+    _, layer = flags("--hand-tracker", "single")
+    assert load_config(None, layer, {}).perception.hand_tracker == "single"
     assert config.policy.profile == "stretch"
     assert config.policy.overrides == {"base": {"v_max": 0.3, "omega_max": 1.0}}
     assert config.path == str(path)
@@ -82,6 +85,7 @@ def test_transport_flags_map_to_open_transport_options() -> None:
         ({"GESTURE_TELEOP_PREVIEW_PORT": "70000"}, "preview.port", "env"),
         ({"GESTURE_TELEOP_SOURCE_RECONNECT_MAX_S": "10"}, "source.reconnect_max_s", "env"),
         ({"GESTURE_TELEOP_PERCEPTION_MIRROR": "maybe"}, "perception.mirror", "env"),
+        ({"GESTURE_TELEOP_PERCEPTION_HAND_TRACKER": "fast"}, "perception.hand_tracker", "env"),
         ({"GESTURE_TELEOP_LOOP_RATE": "30"}, "loop.rate", "env"),
     ],
 )
