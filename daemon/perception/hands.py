@@ -19,6 +19,7 @@ Hands come out sorted Left first, then Right.
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -123,6 +124,44 @@ class LandmarkerOwner:
             self.close()
 
 
+@dataclass(frozen=True, slots=True)
+class LandmarkerSettings:
+    """A validated hand model + MediaPipe thresholds; ``.create()`` builds landmarkers."""
+
+    model_path: Path
+    min_hand_detection_confidence: float = 0.5
+    min_hand_presence_confidence: float = 0.5
+    min_tracking_confidence: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in (
+            "min_hand_detection_confidence",
+            "min_hand_presence_confidence",
+            "min_tracking_confidence",
+        ):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        if not Path(self.model_path).is_file():
+            raise FileNotFoundError(f"hand model not found: {self.model_path}")
+
+    def create(self, running_mode: RunningMode, num_hands: int):
+        """A mediapipe HandLandmarker for ``num_hands`` hands."""
+        from mediapipe.tasks.python import BaseOptions, vision
+
+        if num_hands < 1:
+            raise ValueError(f"num_hands must be >= 1, got {num_hands}")
+        options = vision.HandLandmarkerOptions(
+            base_options=BaseOptions(model_asset_path=str(self.model_path)),
+            running_mode=mp_running_mode(running_mode),
+            num_hands=num_hands,
+            min_hand_detection_confidence=self.min_hand_detection_confidence,
+            min_hand_presence_confidence=self.min_hand_presence_confidence,
+            min_tracking_confidence=self.min_tracking_confidence,
+        )
+        return vision.HandLandmarker.create_from_options(options)
+
+
 class HandTracker(LandmarkerOwner):
     def __init__(
         self,
@@ -136,32 +175,16 @@ class HandTracker(LandmarkerOwner):
         mirror: bool = False,
         handedness: HandednessConfig | None = None,
     ) -> None:
-        from mediapipe.tasks.python import BaseOptions, vision
-
-        for name, value in (
-            ("min_hand_detection_confidence", min_hand_detection_confidence),
-            ("min_hand_presence_confidence", min_hand_presence_confidence),
-            ("min_tracking_confidence", min_tracking_confidence),
-        ):
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {value}")
-        if num_hands < 1:
-            raise ValueError(f"num_hands must be >= 1, got {num_hands}")
-        model_path = Path(model_path)
-        if not model_path.is_file():
-            raise FileNotFoundError(f"hand model not found: {model_path}")
-        self.model_path = model_path
+        settings = LandmarkerSettings(
+            Path(model_path),
+            min_hand_detection_confidence,
+            min_hand_presence_confidence,
+            min_tracking_confidence,
+        )
+        self.model_path = settings.model_path
         self.running_mode = running_mode
         self.mirror = mirror
-        options = vision.HandLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=str(model_path)),
-            running_mode=mp_running_mode(running_mode),
-            num_hands=num_hands,
-            min_hand_detection_confidence=min_hand_detection_confidence,
-            min_hand_presence_confidence=min_hand_presence_confidence,
-            min_tracking_confidence=min_tracking_confidence,
-        )
-        self._landmarker = vision.HandLandmarker.create_from_options(options)
+        self._landmarker = settings.create(running_mode, num_hands)
         self._timestamps = MonotonicTimestamps()
         self._continuity = HandednessTracker(handedness or HandednessConfig())
 

@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 from gesture_teleop.daemon.perception.handedness import HandednessConfig, HandednessTracker
 from gesture_teleop.daemon.perception.hands import (
+    LandmarkerSettings,
     MonotonicTimestamps,
     label_hands,
     landmark_array,
@@ -211,41 +212,21 @@ class ParallelHandTracker:
         handedness: HandednessConfig | None = None,
         config: ParallelTrackingConfig | None = None,
     ) -> None:
-        from mediapipe.tasks.python import BaseOptions, vision
-
-        for name, value in (
-            ("min_hand_detection_confidence", min_hand_detection_confidence),
-            ("min_hand_presence_confidence", min_hand_presence_confidence),
-            ("min_tracking_confidence", min_tracking_confidence),
-        ):
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {value}")
-        if num_hands < 1:
-            raise ValueError(f"num_hands must be >= 1, got {num_hands}")
-        model_path = Path(model_path)
-        if not model_path.is_file():
-            raise FileNotFoundError(f"hand model not found: {model_path}")
-        self.model_path = model_path
+        settings = LandmarkerSettings(
+            Path(model_path),
+            min_hand_detection_confidence,
+            min_hand_presence_confidence,
+            min_tracking_confidence,
+        )
+        self.model_path = settings.model_path
         self.mirror = mirror
         self.num_hands = num_hands
         self.config = config or ParallelTrackingConfig()
-
-        def options(mode, hands: int):
-            return vision.HandLandmarkerOptions(
-                base_options=BaseOptions(model_asset_path=str(model_path)),
-                running_mode=mode,
-                num_hands=hands,
-                min_hand_detection_confidence=min_hand_detection_confidence,
-                min_hand_presence_confidence=min_hand_presence_confidence,
-                min_tracking_confidence=min_tracking_confidence,
-            )
+        self._finder = settings.create("image", num_hands)
 
         def make_slot_landmarker():
-            return vision.HandLandmarker.create_from_options(options(vision.RunningMode.VIDEO, 1))
+            return settings.create("video", 1)
 
-        self._finder = vision.HandLandmarker.create_from_options(
-            options(vision.RunningMode.IMAGE, num_hands)
-        )
         self._slots = [_Slot(make_slot_landmarker) for _ in range(num_hands)]
         self._pool: ThreadPoolExecutor | None = ThreadPoolExecutor(
             max_workers=num_hands, thread_name_prefix="hand-slot"
