@@ -71,7 +71,7 @@ def test_units_verify_and_are_hardened(tmp_path: Path) -> None:
     for directive in (
         "Type=notify", "WatchdogSec=", "Restart=on-failure", "DynamicUser=yes",
         "SupplementaryGroups=video", "DeviceAllow=char-video4linux rw", "ProtectSystem=strict",
-        "NoNewPrivileges=yes", "PrivateTmp=yes",
+        "NoNewPrivileges=yes", "PrivateTmp=yes", "MemoryDenyWriteExecute=yes",
         "RestrictAddressFamilies=AF_INET AF_INET6 AF_NETLINK AF_CAN AF_UNIX",
     ):  # fmt: skip
         assert directive in text, directive
