@@ -6,7 +6,10 @@ confusion matrix, where MediaPipe found no hand (reported apart from misclassifi
 and MediaPipe's own expected landmarks for its gesture test hands (incl. two real
 ThumbUp hands). Writes the confusion matrix as a PNG.
 
-    .venv/bin/python bench/accuracy.py [--weights W.npz] [--png docs/img/gesture_confusion.png]
+    .venv/bin/python bench/accuracy.py [--model-variant full|lite] [--weights W.npz] [--errors]
+
+The plot goes to docs/img/gesture_confusion.png (full hand model) or
+docs/img/gesture_confusion_lite.png (lite) unless ``--png`` says otherwise.
 """
 
 from __future__ import annotations
@@ -121,7 +124,7 @@ def synthetic_held_out(classifier: GestureClassifier, n_per_class: int, seed: in
     return out
 
 
-def plot(confusion: dict[Gesture, Counter], path: Path) -> None:
+def plot(confusion: dict[Gesture, Counter], path: Path, variant: str = "full") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,18 +133,20 @@ def plot(confusion: dict[Gesture, Counter], path: Path) -> None:
     rows = [g for g in GESTURE_CLASSES if g in confusion]
     matrix = np.array([[confusion[r][c] for c in GESTURE_CLASSES] for r in rows], float)
     share = matrix / np.maximum(matrix.sum(axis=1, keepdims=True), 1)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
     ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
     for i in range(len(rows)):
         for j in range(len(GESTURE_CLASSES)):
             if matrix[i, j]:
                 color = "white" if share[i, j] > 0.5 else "black"
                 ax.text(j, i, f"{int(matrix[i, j])}", ha="center", va="center", color=color)
-    ax.set_xticks(range(len(GESTURE_CLASSES)), [str(g) for g in GESTURE_CLASSES])
+    ax.set_xticks(
+        range(len(GESTURE_CLASSES)), [str(g) for g in GESTURE_CLASSES], rotation=25, ha="right"
+    )
     ax.set_yticks(range(len(rows)), [str(r) for r in rows])
     ax.set_xlabel("predicted")
     ax.set_ylabel("true (MANIFEST my_label)")
-    ax.set_title("Gesture classifier on real images (detected hands)")
+    ax.set_title(f"Gesture classifier on real images (detected hands, {variant} hand model)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -153,16 +158,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, default=DATA)
     parser.add_argument("--weights", type=Path, default=None)
     parser.add_argument("--threshold", type=float, default=None)
-    parser.add_argument("--png", type=Path, default=Path("docs/img/gesture_confusion.png"))
+    parser.add_argument("--png", type=Path, default=None, help="confusion plot (see above)")
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     parser.add_argument("--synthetic", type=int, default=300, help="synthetic hands per class")
     parser.add_argument("--errors", action="store_true", help="list every misclassified hand")
+    parser.add_argument("--model-variant", choices=("full", "lite"), default="full")
     args = parser.parse_args(argv)
 
     classifier = GestureClassifier.load(args.weights, threshold=args.threshold)
-    result = evaluate(args.data, classifier, ensure_models().hand)
+    result = evaluate(args.data, classifier, ensure_models(variant=args.model_variant).hand)
     confusion = result["confusion"]
-    print(f"weights: {args.weights or 'shipped default'}  threshold: {classifier.threshold}")
+    print(
+        f"weights: {args.weights or 'shipped default'}  threshold: {classifier.threshold}"
+        f"  hand model: {args.model_variant}"
+    )
     print("\nper-class accuracy on detected hands (target):")
     passed = True
     summary = {}
@@ -202,7 +211,10 @@ def main(argv: list[str] | None = None) -> int:
         print("\nmisclassified hands:")
         for path, expected, got, score in result["errors"]:
             print(f"  {path}: {expected} -> {got} ({score:.2f})")
-    plot(confusion, args.png)
+    if args.png is None:
+        suffix = "" if args.model_variant == "full" else f"_{args.model_variant}"
+        args.png = Path(f"docs/img/gesture_confusion{suffix}.png")
+    plot(confusion, args.png, args.model_variant)
     print(f"\nconfusion matrix plot: {args.png}")
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))

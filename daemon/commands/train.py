@@ -1,6 +1,7 @@
 """`gesture-daemon train`: landmark CSVs / traces + synthetic hands -> gesture weights.
 
-The shipped model (daemon/perception/gesture_mlp.npz) is made by:
+The shipped model (daemon/perception/gesture_mlp.npz) is made by (all defaults are the
+shipped recipe, see docs/GESTURES.md):
 
     gesture-daemon train --out daemon/perception/gesture_mlp.npz \\
         ../shared/data/csv/kazuhito00/keypoint.csv
@@ -13,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+from gesture_teleop.daemon.perception.augment import AugmentConfig
 from gesture_teleop.daemon.perception.classifier import DEFAULT_THRESHOLD
 from gesture_teleop.daemon.perception.mlp import TrainConfig
 from gesture_teleop.daemon.perception.train import TrainingOptions, train_classifier
@@ -36,6 +38,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2000,
         help="kinematic-hand samples per class (0 = none; default 2000)",
     )
+    parser.add_argument(
+        "--augment-copies",
+        type=int,
+        default=AugmentConfig().copies,
+        help="perturbed copies of every training hand that model landmark-detector error "
+        f"(see augment.py; 0 = none; default {AugmentConfig().copies})",
+    )
+    parser.add_argument(
+        "--no-orientation-rules",
+        dest="orientation_rules",
+        action="store_false",
+        help="keep the input labels as given instead of relabelling hands that break the "
+        "classes' orientation rules (e.g. a pointing index far from up is None)",
+    )
     parser.add_argument("--epochs", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -58,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
             threshold=args.threshold,
             seed=args.seed,
             mirrored_traces=args.mirrored_traces,
+            orientation_rules=args.orientation_rules,
+            augmentation=AugmentConfig(copies=args.augment_copies),
             mlp=TrainConfig(epochs=args.epochs),
         )
         classifier, summary = train_classifier(list(args.inputs), options)

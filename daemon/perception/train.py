@@ -9,11 +9,16 @@ same inputs and options give the same weights.
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.perception import datasets
+from gesture_teleop.daemon.perception.augment import (
+    AugmentConfig,
+    augment,
+    orientation_label_2d,
+)
 from gesture_teleop.daemon.perception.classifier import DEFAULT_THRESHOLD, GestureClassifier
 from gesture_teleop.daemon.perception.features import hand_features_batch
 from gesture_teleop.daemon.perception.mlp import TrainConfig, train
@@ -27,6 +32,8 @@ class TrainingOptions:
     threshold: float = DEFAULT_THRESHOLD
     seed: int = 0
     mirrored_traces: bool = False
+    orientation_rules: bool = True  # real rows relabelled by the classes' orientation rules
+    augmentation: AugmentConfig = field(default_factory=AugmentConfig)  # see augment.py
     mlp: TrainConfig = field(default_factory=lambda: TrainConfig(epochs=40))
 
     def __post_init__(self) -> None:
@@ -62,14 +69,31 @@ def load_input(spec: str, *, mirrored_traces: bool = False) -> datasets.Landmark
     raise ValueError(f"{path}: expected a .csv (Kazuhito00 keypoints) or .jsonl trace")
 
 
+def apply_orientation_rules(data: datasets.LandmarkSet) -> datasets.LandmarkSet:
+    """Relabel real rows by the orientation part of the class definitions (e.g. the
+    Kazuhito00 "Pointer" rows point in every direction; only those within 40 deg of up
+    are PointingUp, those beyond 60 deg are None, the gap is dropped)."""
+    labels = orientation_label_2d(data.points, data.labels)
+    keep = labels >= 0
+    return datasets.LandmarkSet(
+        data.points[keep], data.right[keep], data.has_depth[keep], labels[keep], data.source
+    )
+
+
 def build_training_set(inputs: list[str], options: TrainingOptions) -> datasets.LandmarkSet:
+    """Real inputs (relabelled by orientation) + synthetic hands, followed by
+    ``augmentation.copies`` perturbed copies of all of them (see augment.py)."""
     sets = [load_input(s, mirrored_traces=options.mirrored_traces) for s in inputs]
+    if options.orientation_rules:
+        sets = [apply_orientation_rules(s) for s in sets]
     if options.synthetic_per_class:
         sets.append(datasets.synthesize(options.synthetic_per_class, seed=options.seed))
     sets = [s for s in sets if len(s)]
     if not sets:
         raise ValueError("no training data: give inputs or a synthetic count > 0")
-    return datasets.LandmarkSet.concat(sets)
+    base = datasets.LandmarkSet.concat(sets)
+    extra = augment(base, options.augmentation, seed=options.seed + 11)
+    return datasets.LandmarkSet.concat([base, extra]) if len(extra) else base
 
 
 def features_with_depth_dropout(data: datasets.LandmarkSet, options: TrainingOptions):
@@ -97,6 +121,8 @@ def train_classifier(
         "seed": opts.seed,
         "epochs": opts.mlp.epochs,
         "depth_dropout": opts.depth_dropout,
+        "orientation_rules": opts.orientation_rules,
+        "augmentation": asdict(opts.augmentation),
         "samples_per_class": {
             str(GESTURE_CLASSES[k]): int(v) for k, v in sorted(Counter(y.tolist()).items())
         },

@@ -1,9 +1,12 @@
-"""The shipped gesture model on held-out real photos (never used in training: the
-model is trained on the Kazuhito00 CSV + synthetic hands only). A handful per class,
-picked deterministically, through the real MediaPipe tracker."""
+"""The shipped gesture model on every labelled real photo of ../shared/data (none used in
+training: the model is trained on the Kazuhito00 CSV + synthetic hands only), through
+the real MediaPipe tracker with both hand models. The same numbers as bench/accuracy.py;
+the floors are issue 3's targets, except lite PointingUp (see docs/GESTURES.md: five of
+its 109 hands have broken lite landmarks, so 97 % is out of reach for any classifier)."""
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import cv2
@@ -11,43 +14,43 @@ import pytest
 from gesture_teleop.daemon.perception import datasets
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
 from gesture_teleop.daemon.perception.hands import HandTracker
+from gesture_teleop.daemon.perception.models import ensure_models
 from gesture_teleop.daemon.perception.types import Gesture
 
-PER_CLASS = 12
+G = Gesture
+FLOORS = {
+    "full": {G.OPEN_PALM: 0.97, G.CLOSED_FIST: 0.97, G.POINTING_UP: 0.97, G.NONE: 0.90},
+    "lite": {G.OPEN_PALM: 0.97, G.CLOSED_FIST: 0.97, G.POINTING_UP: 0.93, G.NONE: 0.90},
+}
 
 
-def _pick(images: list[datasets.LabelledImage], gesture: Gesture) -> list[datasets.LabelledImage]:
-    """Every n-th image of the class (by file name), about PER_CLASS of them."""
-    pool = sorted(
-        (i for i in images if i.gesture is gesture and not i.label.startswith("NoHand")),
-        key=lambda i: i.path.name,
-    )
-    step = max(1, len(pool) // PER_CLASS)
-    return pool[::step][:PER_CLASS]
-
-
-@pytest.mark.parametrize(
-    ("gesture", "minimum"),
-    [
-        (Gesture.OPEN_PALM, 0.85),
-        (Gesture.CLOSED_FIST, 0.85),
-        (Gesture.POINTING_UP, 0.85),
-        (Gesture.NONE, 0.8),
-    ],
-)
-def test_held_out_accuracy(model_paths, shared_data: Path, gesture, minimum) -> None:
+def _per_class(shared_data: Path, variant: str) -> dict[Gesture, tuple[int, int]]:
+    """(correct, hands) per expected class over the labelled images."""
     classifier = GestureClassifier.load()
-    images = _pick(datasets.load_manifest(shared_data), gesture)
-    correct = total = 0
-    with HandTracker(model_paths.hand, running_mode="image") as tracker:
-        for item in images:
+    hits: Counter = Counter()
+    totals: Counter = Counter()
+    model = ensure_models(variant=variant).hand
+    with HandTracker(model, running_mode="image", num_hands=2) as tracker:
+        for item in datasets.load_manifest(shared_data):
+            if item.gesture is None and not item.boxes:
+                continue
             image = cv2.imread(str(item.path))
-            hands = tracker.detect(image)
+            assert image is not None, item.path
             size = (image.shape[1], image.shape[0])
+            hands = tracker.detect(image)
             for hand, (got, _) in zip(hands, classifier.classify_batch(hands, size), strict=True):
-                if item.hand_label(hand.landmarks, *size) is not gesture:
-                    continue  # the other hand of a mixed image, or outside every box
-                total += 1
-                correct += got is gesture
-    assert total >= PER_CLASS // 2, f"MediaPipe found only {total} hands"
-    assert correct / total >= minimum, f"{gesture}: {correct}/{total}"
+                expected = item.hand_label(hand.landmarks, *size)
+                if expected is None:
+                    continue  # a detected hand outside every labelled box
+                totals[expected] += 1
+                hits[expected] += got is expected
+    return {g: (hits[g], totals[g]) for g in totals}
+
+
+@pytest.mark.parametrize("variant", ["full", "lite"])
+def test_held_out_accuracy(shared_data: Path, variant: str) -> None:
+    result = _per_class(shared_data, variant)
+    for gesture, floor in FLOORS[variant].items():
+        correct, total = result[gesture]
+        assert total >= 50, f"{variant}: MediaPipe found only {total} {gesture} hands"
+        assert correct / total >= floor, f"{variant} {gesture}: {correct}/{total} < {floor}"

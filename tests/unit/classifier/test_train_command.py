@@ -45,12 +45,37 @@ def test_train_writes_loadable_deterministic_weights(shared_data, tmp_path, caps
             f"ThumbUp={trace}"]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "a.npz")]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["samples_per_class"]["ThumbUp"] == 40 + 30
+    # every hand once as given and once augmented (ThumbUp has no orientation relabelling)
+    assert summary["samples_per_class"]["ThumbUp"] == 2 * (40 + 30)
+    assert summary["augmentation"]["copies"] == 1
     assert main([*args, "--out", str(tmp_path / "b.npz")]) == 0
     a, b = GestureClassifier.load(tmp_path / "a.npz"), GestureClassifier.load(tmp_path / "b.npz")
     for wa, wb in zip(a.model.weights, b.model.weights, strict=True):
         np.testing.assert_array_equal(wa, wb)
     assert a.metadata["synthetic_per_class"] == 40
+
+
+def test_augmentation_and_orientation_rules_can_be_switched_off(
+    shared_data, tmp_path, capsys
+) -> None:
+    csv_path = _small_csv(shared_data, tmp_path)
+    base = ["train", "--synthetic-per-class", "0", "--epochs", "1", str(csv_path)]
+    counts = {}
+    for name, extra in {
+        "plain": ["--augment-copies", "0", "--no-orientation-rules"],
+        "rules": ["--augment-copies", "0"],
+    }.items():
+        assert main([*base, *extra, "--out", str(tmp_path / f"{name}.npz")]) == 0
+        counts[name] = json.loads(capsys.readouterr().out)["samples_per_class"]
+    rows = (shared_data / KAZUHITO).read_text().splitlines()[::20]
+    pointer = 2 * sum(r.startswith("2,") for r in rows)  # each row as recorded and mirrored
+    assert counts["plain"]["PointingUp"] == pointer
+    assert "None" not in counts["plain"]
+    # Kazuhito00 "Pointer" rows point every way: sideways/down ones become None
+    assert 0 < counts["rules"]["PointingUp"] < pointer
+    assert counts["rules"]["None"] > 0
+    assert main([*base, "--augment-copies", "-1", "--out", str(tmp_path / "x.npz")]) == 2
+    assert "copies" in capsys.readouterr().err
 
 
 def test_train_rejects_bad_inputs(tmp_path, capsys) -> None:
