@@ -62,22 +62,23 @@ def test_two_hands_match_mediapipes_own_tracker(model_paths, shared_data: Path) 
         single = _run(tracker, frames)
     with ParallelHandTracker(model_paths.hand) as tracker:
         parallel = _run(tracker, frames)
-        finder_runs = tracker.finder_runs
+        search_runs = tracker.search_runs
     assert all(len(hands) == 2 for hands in single)
-    differ, offsets = _compare(single, parallel, 640, 480)
+    # hands that appear together are acquired one per frame: one on frame 0, both on 1
+    assert len(parallel[0]) == 1 and all(len(hands) == 2 for hands in parallel[1:])
+    differ, offsets = _compare(single[1:], parallel[1:], 640, 480)
     assert differ == 0
     assert np.median(offsets) < 1.0 and np.percentile(offsets, 95) < 3.0, offsets
-    # both hands found on the first frame, then only the per-hand slots run
-    assert finder_runs == 1
+    # then only the two tracking slots run: no more palm detection
+    assert search_runs == 2
     assert {h.handedness for h in parallel[-1]} == {"Left", "Right"}
     # whole-frame coordinates: the left image half holds one hand, the right half the other
     xs = sorted(float(h.landmarks[:, 0].mean()) for h in parallel[-1])
     assert xs[0] < 0.5 < xs[1]
 
 
-def test_a_small_hand_is_kept_from_the_first_frame(model_paths, shared_data: Path) -> None:
-    """The Android sample starts with a 51x76 px hand: the crop must give the palm
-    detector enough context (a 2.6x crop lost it every other frame)."""
+def test_a_small_moving_hand_is_kept_on_every_frame(model_paths, shared_data: Path) -> None:
+    """The Android sample starts with a 51x76 px hand that then reaches for the camera."""
     frames = _frames(shared_data / ANDROID_VIDEO, 40)
     height, width = frames[0].shape[:2]
     with HandTracker(model_paths.hand) as tracker:
@@ -96,10 +97,11 @@ def test_a_hand_that_leaves_is_dropped_and_found_again(model_paths, shared_data:
     sequence = frames[:10] + [blank] * 5 + frames[10:]
     with ParallelHandTracker(model_paths.hand) as tracker:
         result = _run(tracker, sequence)
-        slots_in_use = sum(slot.crop is not None for slot in tracker._slots)
-    assert all(len(h) == 2 for h in result[:10])
+        slots_in_use = sum(slot.tracking for slot in tracker._slots)
+    assert len(result[0]) == 1 and all(len(h) == 2 for h in result[1:10])
     assert all(len(h) == 0 for h in result[10:15])
-    assert sum(len(h) == 2 for h in result[15:]) >= 18  # found again within 2 frames
+    # found again one hand per frame: one on the first frame back, both from the second
+    assert len(result[15]) == 1 and all(len(h) == 2 for h in result[16:])
     assert slots_in_use == 2
 
 
@@ -150,14 +152,7 @@ def test_box_overlap() -> None:
 
 @pytest.mark.parametrize(
     "bad",
-    [
-        {"crop_scale": 1.0},
-        {"recentre_fraction": 0.0},
-        {"resize_fraction": 1.5},
-        {"duplicate_iou": 1.0},
-        {"min_crop_fraction": 0.0},
-        {"mask_scale": 0.5},
-    ],
+    [{"duplicate_iou": 1.0}, {"duplicate_iou": 0.0}, {"mask_scale": 0.5}],
 )
 def test_config_is_validated(bad: dict) -> None:
     with pytest.raises(ValueError):
