@@ -13,15 +13,19 @@ demo/bus_recorder.py:
    HandLandmarker.detect_for_video (VIDEO mode, 2 hands, the daemon's model bundle).
    *Daemon* = `gesture-daemon run --as-fast-as-possible --profile husky_vx300` on the
    same file (decode, track, filter, classify, debounce, policy, encode, publish); its
-   fps is counted from the distinct frame stamps of its commands on the bus. Alternated
-   bare / daemon / daemon+endpoint, `--repeats` times; medians.
+   fps is counted from the distinct frame stamps of its commands on the bus. The
+   overhead ratio uses `--hand-tracker single` (the same MediaPipe landmarker as bare);
+   the default parallel tracker (daemon/perception/parallel_hands.py, one landmarker per
+   hand on two cores) is reported against the same bare loop. Alternated bare / daemon
+   single / daemon / daemon+endpoint, `--repeats` times; medians.
 2. **Throughput** = the daemon with the endpoint (the sim's Endpoint loop, realtime,
    husky_vx300) running at the same time.
 3. **Latency** capture -> wire: the daemon paced at the video's 30 fps with the endpoint
-   running; per frame, its capture (due) stamp -> the first of its commands received by
-   the recorder. **Gesture onset -> first command**: on the husky_drive reel (paced, 30
-   fps), the reel's ground truth gives the frame where a gesture appears; latency =
-   receive time of the first command showing it - that frame's capture time.
+   running (full, then lite); per frame, its capture (due) stamp -> the first of its
+   commands received by the recorder. **Gesture onset -> first command**: on the
+   husky_drive reel (paced, 30 fps), the reel's ground truth gives the frame where a
+   gesture appears; latency = receive time of the first command showing it - that
+   frame's capture time.
 4. **Endpoint receive -> applied** (the endpoint's own measurement, every command of the
    paced runs), and **deadman stop time**: `kill -9` of the daemon mid-drive on the reel;
    time from the last BaseVelocity received to the endpoint's base_v < 0.01 m/s.
@@ -279,11 +283,11 @@ def fast_daemon(bus: Bus, work: Path, name: str, video: Path, endpoint: bool, *e
     }
 
 
-def paced_daemon(bus: Bus, work: Path, video: Path) -> dict:
+def paced_daemon(bus: Bus, work: Path, video: Path, *extra: str) -> dict:
     """The daemon at the video's own 30 fps, endpoint running: capture -> wire latency."""
-    run = Run(bus, work, "paced_video")
+    run = Run(bus, work, "paced_video" + "_".join(extra))
     run.start_endpoint()
-    run.start_daemon(video)
+    run.start_daemon(video, *extra)
     result = run.finish()
     groups = result["groups"]
     stamps = sorted({r["stamp_us"] for r in groups.get("BaseVelocity", [])})
@@ -445,6 +449,12 @@ def main(argv: list[str] | None = None) -> int:
             for i in range(args.repeats):
                 for key, step in (
                     ("bare_full", lambda: bare_loop(video, models["full"])),
+                    (
+                        "daemon_full_single",
+                        lambda i=i: fast_daemon(
+                            bus, work, f"fs{i}", video, False, "--hand-tracker", "single"
+                        ),
+                    ),
                     ("daemon_full", lambda i=i: fast_daemon(bus, work, f"f{i}", video, False)),
                     ("daemon_full_ep", lambda i=i: fast_daemon(bus, work, f"fe{i}", video, True)),
                     ("bare_lite", lambda: bare_loop(video, models["lite"])),
@@ -460,6 +470,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"  {key:15s} #{i}: {row['fps']:.1f} fps ({row['frames']} frames)")
             paced = paced_daemon(bus, work, video)
             print(f"  paced video: p50 {paced['latency_p50']:.1f} ms", flush=True)
+            lite_paced = paced_daemon(bus, work, video, "--model-variant", "lite")
+            print(f"  paced lite: p50 {lite_paced['latency_p50']:.1f} ms", flush=True)
             onsets = reel_onsets(bus, work)
             print(f"  reel onsets: {onsets['right_fist_to_close_ms']:.0f} ms", flush=True)
             lite_onsets = reel_onsets(bus, work, "--model-variant", "lite")
@@ -475,49 +487,60 @@ def main(argv: list[str] | None = None) -> int:
     def med(key: str, field: str) -> float:
         return float(np.median([r[field] for r in rows[key]]))
 
-    bare, daemon, daemon_ep = (
+    bare, single, daemon, daemon_ep = (
         med("bare_full", "fps"),
+        med("daemon_full_single", "fps"),
         med("daemon_full", "fps"),
         med("daemon_full_ep", "fps"),
     )
     mp_ms = med("bare_full", "detect_ms_p50")
     apply = [r["endpoint"].get("apply", {}) for k in ("daemon_full_ep",) for r in rows[k]]
-    apply += [paced["endpoint"].get("apply", {}), onsets["endpoint"].get("apply", {})]
+    apply += [r["endpoint"].get("apply", {}) for r in (paced, lite_paced, onsets)]
     apply_p50 = max((a.get("median", math.nan) for a in apply if a), default=math.nan)
     apply_p99 = max((a.get("p99", math.nan) for a in apply if a), default=math.nan)
 
     def verdict(ok: bool) -> str:
         return "met" if ok else "MISSED"
 
-    bare_cpu, daemon_cpu = (
+    bare_cpu, daemon_cpu, parallel_cpu = (
         med("bare_full", "cpu_ms_per_frame"),
+        med("daemon_full_single", "cpu_ms_per_frame"),
         med("daemon_full", "cpu_ms_per_frame"),
     )
     cpu_ratio = bare_cpu / daemon_cpu
     lite_bare, lite_ep = med("bare_lite", "fps"), med("daemon_lite_ep", "fps")
     fast_p50, fast_p99 = med("daemon_full_ep", "latency_p50"), med("daemon_full_ep", "latency_p99")
     p50, p99 = paced["latency_p50"], paced["latency_p99"]
+    lite_p50, lite_p99 = lite_paced["latency_p50"], lite_paced["latency_p99"]
+    lite_ms = med("bare_lite", "detect_ms_p50")
     on_active = onsets["left_fist_to_active_ms"]
     on_open = onsets["right_palm_to_open_ms"]
     on_close = onsets["right_fist_to_close_ms"]
     first_full, first_lite = rows["bare_full"][0], rows["bare_lite"][0]
     table = [
-        ("bare MediaPipe fps (full)", f"{bare:.1f}", ""),
-        ("daemon fps, no endpoint (full)", f"{daemon:.1f}", ""),
-        ("(1) overhead ratio daemon/bare", f"{daemon / bare:.3f}",
-         f">= 0.95: {verdict(daemon / bare >= 0.95)}"),
+        ("bare MediaPipe fps (full, its own 2-hand landmarker)", f"{bare:.1f}", ""),
+        ("daemon fps, no endpoint, --hand-tracker single", f"{single:.1f}", ""),
+        ("(1) overhead ratio daemon(single)/bare", f"{single / bare:.3f}",
+         f">= 0.95: {verdict(single / bare >= 0.95)}"),
+        ("daemon fps, no endpoint, parallel tracker (default)", f"{daemon:.1f}",
+         f"{daemon / bare:.2f}x bare MediaPipe"),
         ("(2) daemon fps with endpoint, 640x480, 2 hands", f"{daemon_ep:.1f}",
          f">= 30: {verdict(daemon_ep >= 30)}"),
         ("    vs seed 000's 15 fps", f"{daemon_ep / SEED_000_FPS:.2f}x",
          f">= 2x: {verdict(daemon_ep >= 2 * SEED_000_FPS)}"),
-        ("CPU ms per frame: bare / daemon (load-robust)",
+        ("CPU ms per frame: bare / daemon single (load-robust)",
          f"{bare_cpu:.1f} / {daemon_cpu:.1f}",
          f"ratio bare/daemon {cpu_ratio:.3f} (>= 0.95: {verdict(cpu_ratio >= 0.95)})"),
+        ("CPU ms per frame: daemon parallel", f"{parallel_cpu:.1f}", "spread over 2 cores"),
         ("MediaPipe per-frame time p50 (bare detect)", f"{mp_ms:.1f} ms", ""),
         ("(3) capture->wire p50, paced 30 fps + endpoint", f"{p50:.1f} ms",
          f"<= 1.15 x {mp_ms:.1f} = {1.15 * mp_ms:.1f}: {verdict(p50 <= 1.15 * mp_ms)}"),
         ("    capture->wire p99, paced", f"{p99:.1f} ms", f"<= 50: {verdict(p99 <= 50)}"),
         ("    paced run: frames processed, fps", f"{paced['frames']}, {paced['fps']:.1f}", ""),
+        ("    lite: capture->wire p50 / p99, paced", f"{lite_p50:.1f} / {lite_p99:.1f} ms",
+         f"<= 1.15 x {lite_ms:.1f} = {1.15 * lite_ms:.1f}: {verdict(lite_p50 <= 1.15 * lite_ms)};"
+         f" p99 <= 50: {verdict(lite_p99 <= 50)}"),
+        ("    lite paced run: frames, fps", f"{lite_paced['frames']}, {lite_paced['fps']:.1f}", ""),
         ("    release->wire p50/p99, as fast as possible", f"{fast_p50:.1f} / {fast_p99:.1f} ms",
          ""),
         ("(3) onset -> first command: left fist -> ACTIVE", f"{on_active:.0f} ms",
@@ -559,6 +582,7 @@ def main(argv: list[str] | None = None) -> int:
             "wall_s": wall,
             "rows": rows,
             "paced": paced,
+            "lite_paced": lite_paced,
             "onsets": onsets,
             "lite_onsets": lite_onsets,
             "deadman": stop,
