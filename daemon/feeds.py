@@ -129,7 +129,13 @@ class FastFeed:
 
 
 class PacedFeed(FastFeed):
-    """A finite source at its own frame rate (frame ``t`` differences), dropping late frames."""
+    """A finite source at its own frame rate (frame ``t`` differences), dropping late frames.
+
+    A frame is handed over at its due time without decoding the one after it first (as a
+    camera's grabber thread would): the next frame is read when the loop asks for it.
+    Only when the frame in hand is probably stale (one frame interval past due: the loop
+    was busy) is its successor read to check, and the older one dropped if the newer one
+    is due too."""
 
     def __init__(
         self,
@@ -142,7 +148,10 @@ class PacedFeed(FastFeed):
         self._clock = clock
         self._speed = speed
         self._next: Frame | None = None
+        self._ahead: Frame | None = None  # read while checking whether _next is stale
         self._origin: tuple[float, float] | None = None  # (wall, source t) of the first frame
+        self._interval: float | None = None  # wall s between the last two frames read
+        self._last_t: float | None = None
 
     def _due(self, frame: Frame) -> float:
         if self._origin is None:
@@ -150,9 +159,32 @@ class PacedFeed(FastFeed):
         wall0, t0 = self._origin
         return wall0 + (frame.t - t0) / self._speed
 
+    def _take(self) -> Frame | None:
+        frame = self._read()
+        if frame is not None:
+            if self._last_t is not None:
+                self._interval = max(0.0, frame.t - self._last_t) / self._speed
+            self._last_t = frame.t
+        return frame
+
+    def _probably_stale(self, frame: Frame) -> bool:
+        return self._interval is not None and self._due(frame) + self._interval <= self._clock()
+
     def wait(self, deadline: float) -> Frame | None:
+        if self._next is None:
+            self._next, self._ahead = self._ahead, None
         if self._next is None and not self.exhausted:
-            self._next = self._read()
+            self._next = self._take()
+        # Skip frames whose successor is due too: the loop was busy, they are stale.
+        while self._next is not None and self._ahead is None and self._probably_stale(self._next):
+            following = self._take()
+            if following is None:
+                break
+            if self._due(following) <= self._clock():
+                self.dropped += 1
+                self._next = following
+            else:
+                self._ahead = following
         if self._next is None:
             return None
         due = self._due(self._next)
@@ -164,18 +196,7 @@ class PacedFeed(FastFeed):
         if due > now:
             time.sleep(due - now)
         frame, self._next = self._next, None
-        # Skip frames that are already due too: the loop was busy, they are stale.
-        while not self.exhausted:
-            following = self._read()
-            if following is None:
-                break
-            if self._due(following) <= self._clock():
-                self.dropped += 1
-                frame = following
-                continue
-            self._next = following
-            break
-        frame.stamp_us = wall_us() - int(max(0.0, self._clock() - self._due(frame)) * 1e6)
+        frame.stamp_us = wall_us() - int(max(0.0, self._clock() - due) * 1e6)
         return frame
 
 

@@ -44,6 +44,44 @@ def test_paced_feed_releases_frames_at_the_source_rate(tmp_path: Path) -> None:
     assert 0.45 <= got[-1][0] <= 0.55
 
 
+class CountingSource:
+    """A real trace source that counts its reads."""
+
+    def __init__(self, path: Path) -> None:
+        self.source = open_source(str(path))
+        self.reads = 0
+
+    def read(self):
+        self.reads += 1
+        return self.source.read()
+
+    def close(self) -> None:
+        self.source.close()
+
+
+def test_paced_feed_hands_a_frame_over_before_reading_the_next(tmp_path: Path) -> None:
+    source = CountingSource(trace_file(tmp_path, 0.5))
+    feed = PacedFeed(source, (CorruptFrame,))
+    first = feed.wait(time.monotonic() + 0.1)
+    assert first is not None and first.index == 0 and source.reads == 1
+    second = feed.wait(time.monotonic() + 0.1)
+    assert second is not None and second.index == 1 and source.reads == 2
+
+
+def test_paced_feed_skips_frames_that_went_stale(tmp_path: Path) -> None:
+    feed = PacedFeed(open_source(str(trace_file(tmp_path, 1.0))), (CorruptFrame,))
+    assert feed.wait(time.monotonic() + 0.1).index == 0
+    assert feed.wait(time.monotonic() + 0.1).index == 1
+    time.sleep(0.2)  # the loop was busy for six frame periods
+    late = feed.wait(time.monotonic() + 0.1)
+    released_us = time.time() * 1e6
+    assert late.index in (6, 7, 8) and feed.dropped == late.index - 2
+    # stamped with its due time: at most one frame interval before its release
+    assert 0 <= (released_us - late.stamp_us) / 1e3 < 40
+    following = feed.wait(time.monotonic() + 0.1)
+    assert following.index == late.index + 1
+
+
 def test_looping_source_keeps_time_increasing(tmp_path: Path) -> None:
     path = trace_file(tmp_path, 0.2)
     feed = FastFeed(LoopingSource(lambda: open_source(str(path))), (CorruptFrame,))
