@@ -144,6 +144,29 @@ def run_variant(variant: str, frames, classifier_factory) -> dict:
     }
 
 
+def parallel_tracking(variant: str, frames) -> tuple[float, float, list[int]]:
+    """ParallelHandTracker.detect (the daemon's default) on the same frames: wall median
+    and p99 ms, and the frames on which a slot searched (palm detection)."""
+    from gesture_teleop.daemon.perception.models import ensure_models
+    from gesture_teleop.daemon.perception.parallel_hands import ParallelHandTracker
+
+    ms, searched = [], []
+    offset_ms, last_video = 0, None
+    with ParallelHandTracker(ensure_models(variant=variant).hand) as tracker:
+        for index, (video, image, t) in enumerate(frames):
+            if video != last_video:
+                offset_ms += 100_000
+                last_video = video
+            before = tracker.search_runs
+            begin = time.perf_counter_ns()
+            tracker.detect(image, offset_ms + round(t * 1000))
+            ms.append(time.perf_counter_ns() - begin)
+            if tracker.search_runs > before:
+                searched.append(index)
+    median, p99 = stats(ms)
+    return median, p99, searched
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-frames", type=int, default=0, help="per video (0: all)")
@@ -169,6 +192,11 @@ def main(argv: list[str] | None = None) -> int:
                 f"{step:<10} {median:>10.3f} {p99:>10.3f} {cpu_median:>11.3f} {cpu_p99:>9.3f}{note}"
             )
         print(f"tracking fps (1 / median): {r['fps_tracking']:.1f}")
+        median, p99, searched = parallel_tracking(r["variant"], frames)
+        print(
+            f"parallel tracker (daemon default): median {median:.1f} ms, p99 {p99:.1f} ms, "
+            f"{1000.0 / median:.1f} fps; palm search on {len(searched)} frames {searched[:8]}"
+        )
         verdict = "meets" if r["overhead"] < 0.03 else "MISSES"
         print(
             f"filter + classify vs mediapipe: {100 * r['overhead']:.2f} % of the median "
