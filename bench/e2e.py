@@ -21,11 +21,12 @@ demo/bus_recorder.py:
 2. **Throughput** = the daemon with the endpoint (the sim's Endpoint loop, realtime,
    husky_vx300) running at the same time.
 3. **Latency** capture -> wire: the daemon paced at the video's 30 fps with the endpoint
-   running (full, then lite); per frame, its capture (due) stamp -> the first of its
-   commands received by the recorder. **Gesture onset -> first command**: on the
-   husky_drive reel (paced, 30 fps), the reel's ground truth gives the frame where a
-   gesture appears; latency = receive time of the first command showing it - that
-   frame's capture time.
+   running (full, then lite; then both again without the endpoint, as deployed, where
+   the robot's controller does not share the daemon's cores); per frame, its capture
+   (due) stamp -> the first of its commands received by the recorder.
+   **Gesture onset -> first command**: on the husky_drive reel (paced, 30 fps), the
+   reel's ground truth gives the frame where a gesture appears; latency = receive time
+   of the first command showing it - that frame's capture time.
 4. **Endpoint receive -> applied** (the endpoint's own measurement, every command of the
    paced runs), and **deadman stop time**: `kill -9` of the daemon mid-drive on the reel;
    time from the last BaseVelocity received to the endpoint's base_v < 0.01 m/s.
@@ -283,10 +284,12 @@ def fast_daemon(bus: Bus, work: Path, name: str, video: Path, endpoint: bool, *e
     }
 
 
-def paced_daemon(bus: Bus, work: Path, video: Path, *extra: str) -> dict:
-    """The daemon at the video's own 30 fps, endpoint running: capture -> wire latency."""
-    run = Run(bus, work, "paced_video" + "_".join(extra))
-    run.start_endpoint()
+def paced_daemon(bus: Bus, work: Path, video: Path, *extra: str, endpoint: bool = True) -> dict:
+    """The daemon at the video's own 30 fps (endpoint running unless told otherwise):
+    capture -> wire latency."""
+    run = Run(bus, work, "paced_video" + "_".join(extra) + ("" if endpoint else "_alone"))
+    if endpoint:
+        run.start_endpoint()
     run.start_daemon(video, *extra)
     result = run.finish()
     groups = result["groups"]
@@ -472,6 +475,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  paced video: p50 {paced['latency_p50']:.1f} ms", flush=True)
             lite_paced = paced_daemon(bus, work, video, "--model-variant", "lite")
             print(f"  paced lite: p50 {lite_paced['latency_p50']:.1f} ms", flush=True)
+            # as deployed: the robot's controller runs elsewhere, not on the daemon's cores
+            alone = paced_daemon(bus, work, video, endpoint=False)
+            lite_alone = paced_daemon(bus, work, video, "--model-variant", "lite", endpoint=False)
+            print(f"  paced alone: p99 {alone['latency_p99']:.1f} / "
+                  f"{lite_alone['latency_p99']:.1f} ms", flush=True)  # fmt: skip
             onsets = reel_onsets(bus, work)
             print(f"  reel onsets: {onsets['right_fist_to_close_ms']:.0f} ms", flush=True)
             lite_onsets = reel_onsets(bus, work, "--model-variant", "lite")
@@ -541,6 +549,12 @@ def main(argv: list[str] | None = None) -> int:
          f"<= 1.15 x {lite_ms:.1f} = {1.15 * lite_ms:.1f}: {verdict(lite_p50 <= 1.15 * lite_ms)};"
          f" p99 <= 50: {verdict(lite_p99 <= 50)}"),
         ("    lite paced run: frames, fps", f"{lite_paced['frames']}, {lite_paced['fps']:.1f}", ""),
+        ("    without the endpoint on this machine: full p50 / p99",
+         f"{alone['latency_p50']:.1f} / {alone['latency_p99']:.1f} ms",
+         f"p99 <= 50: {verdict(alone['latency_p99'] <= 50)}"),
+        ("    without the endpoint: lite p50 / p99",
+         f"{lite_alone['latency_p50']:.1f} / {lite_alone['latency_p99']:.1f} ms",
+         f"p99 <= 50: {verdict(lite_alone['latency_p99'] <= 50)}"),
         ("    release->wire p50/p99, as fast as possible", f"{fast_p50:.1f} / {fast_p99:.1f} ms",
          ""),
         ("(3) onset -> first command: left fist -> ACTIVE", f"{on_active:.0f} ms",
@@ -583,6 +597,8 @@ def main(argv: list[str] | None = None) -> int:
             "rows": rows,
             "paced": paced,
             "lite_paced": lite_paced,
+            "paced_alone": alone,
+            "lite_paced_alone": lite_alone,
             "onsets": onsets,
             "lite_onsets": lite_onsets,
             "deadman": stop,
