@@ -35,16 +35,20 @@ from gesture_teleop.daemon.perception.types import HandObservation
 RunningMode = Literal["video", "image"]
 
 
-def to_mp_image(image_bgr: np.ndarray):
-    """BGR uint8 HxWx3 (OpenCV order) -> mediapipe.Image (SRGB)."""
-    import mediapipe as mp
-
+def to_rgb(image_bgr: np.ndarray) -> np.ndarray:
+    """BGR uint8 HxWx3 (OpenCV order) -> RGB, or ValueError for anything else."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
         raise ValueError(
             f"expected an HxWx3 uint8 BGR image, got {image_bgr.shape} {image_bgr.dtype}"
         )
-    rgb = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)
-    return mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb)
+    return cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)
+
+
+def to_mp_image(image_bgr: np.ndarray):
+    """BGR uint8 HxWx3 (OpenCV order) -> mediapipe.Image (SRGB)."""
+    import mediapipe as mp
+
+    return mp.Image(image_format=mp.ImageFormat.SRGB, data=to_rgb(image_bgr))
 
 
 def mp_running_mode(running_mode: RunningMode):
@@ -209,26 +213,16 @@ class HandTracker(LandmarkerOwner):
     def observations(self, result, t_ms: int) -> list[HandObservation]:
         """A HandLandmarkerResult -> operator-labelled, continuity-checked observations
         (the post-processing step of :meth:`detect`)."""
-        return self.labelled(
+        video = self.running_mode == "video"
+        continuity = self._continuity if video else HandednessTracker(self._continuity.config)
+        return label_hands(
             [landmark_array(hand) for hand in result.hand_landmarks],
             [landmark_array(hand) for hand in result.hand_world_landmarks],
             [h[0].category_name for h in result.handedness],
             [float(h[0].score) for h in result.handedness],
+            self.mirror,
+            continuity,
             t_ms,
-        )
-
-    def labelled(
-        self,
-        landmarks: list[np.ndarray],
-        world: list[np.ndarray],
-        mediapipe_labels: list[str],
-        scores: list[float],
-        t_ms: int,
-    ) -> list[HandObservation]:
-        video = self.running_mode == "video"
-        continuity = self._continuity if video else HandednessTracker(self._continuity.config)
-        return label_hands(
-            landmarks, world, mediapipe_labels, scores, self.mirror, continuity, t_ms
         )
 
     def reset(self) -> None:

@@ -32,7 +32,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from gesture_teleop.daemon.perception.handedness import HandednessConfig, HandednessTracker
 from gesture_teleop.daemon.perception.hands import (
@@ -40,6 +39,7 @@ from gesture_teleop.daemon.perception.hands import (
     MonotonicTimestamps,
     label_hands,
     landmark_array,
+    to_rgb,
 )
 from gesture_teleop.daemon.perception.types import HandObservation
 
@@ -193,7 +193,7 @@ class ParallelHandTracker:
         self.mirror = mirror
         self.num_hands = num_hands
         self.config = config or ParallelTrackingConfig()
-        self._slots: list[_Slot] = []
+        self._slots: list[_Slot] = []  # so that close() works if a landmarker fails to load
         self._pool: ThreadPoolExecutor | None = None
         self._slots = [_Slot(settings) for _ in range(num_hands)]
         self._pool = ThreadPoolExecutor(max_workers=num_hands, thread_name_prefix="hand-slot")
@@ -206,12 +206,8 @@ class ParallelHandTracker:
         """Hands in one frame; ``t_ms`` is the capture time."""
         if self._pool is None:
             raise RuntimeError("ParallelHandTracker is closed")
-        if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
-            raise ValueError(
-                f"expected an HxWx3 uint8 BGR image, got {image_bgr.shape} {image_bgr.dtype}"
-            )
-        height, width = image_bgr.shape[:2]
-        rgb = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)
+        rgb = to_rgb(image_bgr)
+        height, width = rgb.shape[:2]
         tracking = [slot for slot in self._slots if slot.tracking]
         jobs: list[tuple[_Slot, Future]] = [
             (slot, self._pool.submit(slot.infer, rgb, t_ms)) for slot in tracking
