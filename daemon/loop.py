@@ -361,6 +361,8 @@ class TeleopLoop:
             period = 1.0 / self.settings.command_rate_hz
             now = self.clock()
             deadline = now if fast else max(now, last_publish + period)
+            if pending and not fast:  # held by the early rule: wake when it may go out
+                deadline = max(now, min(deadline, last_fresh + EARLY_FRACTION * period))
             frame, commands, ended = self._next_commands(deadline)
             if stall_at is not None and self.clock() >= stall_at:
                 self._stall()

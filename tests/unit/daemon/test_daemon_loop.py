@@ -138,3 +138,53 @@ def test_a_slow_tracker_keeps_the_command_rate_only_when_threaded(fist_trace, th
         assert stamps == sorted(stamps)
     else:
         assert rate <= 15, rate
+
+
+class _SendTimes(Publisher):
+    """Records when each frame's first command set left (wall us, as the stamps are)."""
+
+    def __init__(self, transport) -> None:
+        super().__init__(transport)
+        self.first_sent: dict[int, int] = {}
+
+    def publish_commands(self, commands, stamp_us: int) -> None:
+        super().publish_commands(commands, stamp_us)
+        self.first_sent.setdefault(stamp_us, time.time_ns() // 1000)
+
+
+def test_paced_frames_go_out_when_processed_not_on_a_drifting_command_clock(tmp_path) -> None:
+    """A camera at the command rate (30 fps, 30 Hz), a 15 ms tracker and now and then a
+    26 ms frame: each frame's commands leave when it is processed. After a slow frame
+    they used to wait for the loop's own 30 Hz publish slot, which stays phase-locked
+    late (and drifts), so latency ramped well past the tracker's time until the next slow
+    frame (the sawtooth in bench/e2e.py's paced runs)."""
+    trace = Trace(fps=30)
+    trace.hold(4.0, left=HandSpec(Gesture.CLOSED_FIST, (0.3, 0.6)))
+    path = trace.write_jsonl(tmp_path / "hold.jsonl")
+    config = DaemonConfig(
+        source=SourceConfig(spec=str(path)), loop=LoopConfig(command_rate_hz=30.0)
+    )
+    real_perceive = build_perception(config, needs_pose=False, needs_trackers=False)
+
+    def perceive(frame):
+        time.sleep(0.026 if frame.index % 15 == 0 else 0.015)  # now and then a slow frame
+        return real_perceive(frame)
+
+    publisher = _SendTimes(open_transport("inproc", bus=uuid.uuid4().hex))
+    loop = TeleopLoop(
+        build_feed(config),
+        perceive,
+        build_policy("husky_vx300"),
+        publisher,
+        config.loop,
+        threaded_perception=True,
+    )
+    assert loop.run() == 0
+    publisher.transport.close()
+    stamps = sorted(publisher.first_sent)[5:-5]  # the frames, without start and stop
+    latency_ms = sorted((publisher.first_sent[s] - s) / 1e3 for s in stamps)
+    assert len(latency_ms) > 90
+    median = latency_ms[len(latency_ms) // 2]
+    p90 = latency_ms[int(0.9 * len(latency_ms))]
+    assert 15.0 <= median < 22.0, latency_ms
+    assert p90 < 28.0, latency_ms
