@@ -1,6 +1,7 @@
 """End-to-end performance: the real daemon, the real endpoint, a real wire, one run.
 
     .venv/bin/python bench/e2e.py [--frames 300] [--repeats 2] [--skip-accuracy] [--json F]
+    .venv/bin/python bench/e2e.py --paced-only [--repeats 3]   # the paced runs' spread
 
 Everything runs on this machine in one invocation, as separate processes on one LCM udpm
 bus (a private network namespace as root; the host with ttl=0 otherwise), recorded by
@@ -308,6 +309,22 @@ def paced_daemon(bus: Bus, work: Path, video: Path, *extra: str, endpoint: bool 
     }
 
 
+def paced_repeats(bus: Bus, work: Path, video: Path, repeats: int) -> int:
+    """`--paced-only`: the run-to-run spread of the paced latency."""
+    for i in range(repeats):
+        for variant in ("full", "lite"):
+            for endpoint in (True, False):
+                folder = work / f"paced{i}_{variant}_{int(endpoint)}"
+                folder.mkdir()
+                row = paced_daemon(bus, folder, video, "--model-variant", variant,
+                                   endpoint=endpoint)  # fmt: skip
+                print(f"  #{i} {variant:4s} {'endpoint' if endpoint else 'alone   '}: "
+                      f"{row['frames']} frames, {row['fps']:.1f} fps, capture->wire p50 "
+                      f"{row['latency_p50']:.1f} ms, p99 {row['latency_p99']:.1f} ms, "
+                      f"max {row['latency_max']:.1f} ms", flush=True)  # fmt: skip
+    return 0
+
+
 def reel_onsets(bus: Bus, work: Path, *extra: str) -> dict:
     """husky_drive reel, paced: gesture onset (ground truth) -> first command showing it."""
     from gesture_teleop.daemon.reels import ensure_reel, read_truth
@@ -428,6 +445,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=300, help="frames of the video")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument(
+        "--paced-only",
+        action="store_true",
+        help="only the paced capture -> wire runs (both models, with and without the "
+        "endpoint), --repeats times each",
+    )
     parser.add_argument("--json", type=Path)
     parser.add_argument("--endpoint-child", metavar="ROBOT", help="(internal)")
     parser.add_argument("--lcm-url", help="(internal)")
@@ -447,6 +470,11 @@ def main(argv: list[str] | None = None) -> int:
         video = two_hand_video(args.frames, work / "two_hands.avi")
         bus = Bus.open()
         print(f"bus: {bus.describe()}", flush=True)
+        if args.paced_only:
+            try:
+                return paced_repeats(bus, work, video, args.repeats)
+            finally:
+                bus.close()
         rows: dict[str, list[dict]] = {}
         try:
             for i in range(args.repeats):
