@@ -321,10 +321,12 @@ class TeleopLoop:
             return now - self._started
         return self._last_frame_t + (now - self._last_frame_at)
 
-    def _send(self, commands: Commands, stamp_us: int) -> None:
+    def _send(self, commands: Commands, stamp_us: int, *, first: bool = False) -> None:
+        """``first``: this frame's commands are on the wire for the first time, the only
+        send that says how old a frame is when it goes out (a repeat is older by design)."""
         self.publisher.publish_commands(commands, stamp_us)
         self.stats.commands_published += 1
-        if stamp_us:
+        if first and stamp_us:
             self.stats.latency_ms.add((wall_us() - stamp_us) / 1e3)
 
     def _heartbeat(self, now: float) -> None:
@@ -391,7 +393,7 @@ class TeleopLoop:
                 )
             if due:
                 if fresh and self._last_commands is not None:
-                    self._send(self._last_commands, self._last_stamp_us)
+                    self._send(self._last_commands, self._last_stamp_us, first=pending)
                 else:
                     stop = self.policy.stop(self.policy_time(now))
                     self.mode = stop.mode.mode

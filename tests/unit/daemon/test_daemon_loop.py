@@ -136,6 +136,9 @@ def test_a_slow_tracker_keeps_the_command_rate_only_when_threaded(fist_trace, th
         # repeats carry the stamp of the frame they came from; stamps never go backwards
         stamps = [b.stamp_us for b in got[BaseVelocity][: -loop.settings.stop_repeats]]
         assert stamps == sorted(stamps)
+        # The reported capture -> wire latency is each frame's first send: ~100 ms of
+        # tracking plus the frame's wait, not the age of the repeats (~150 ms median).
+        assert 100.0 <= loop.stats.latency_ms.median < 140.0, loop.stats.latency_ms.median
     else:
         assert rate <= 15, rate
 
