@@ -1,8 +1,8 @@
 """systemd integration: sd_notify (READY, STATUS, WATCHDOG, STOPPING) and the watchdog clock.
 
-Uses systemd-python (``systemd.daemon.notify``). When it is not installed the daemon
-still runs: a built-in sd_notify (one datagram to ``$NOTIFY_SOCKET``) takes over, and
-this is said once in the log.
+Shared by `gesture-daemon` and `gesture-sim`. Uses systemd-python (``systemd.daemon.notify``,
+the ``systemd`` extra). When it is not installed the program still runs: a built-in sd_notify
+(one datagram to ``$NOTIFY_SOCKET``) takes over, and this is said once in the log.
 
 The watchdog is pinged **from the main loop** (``Notifier.tick``) at half of
 ``$WATCHDOG_USEC``, so a hung loop really trips ``WatchdogSec=``.
@@ -43,7 +43,7 @@ def warn_missing_once() -> None:
         _warned_missing = True
         log.warning(
             "systemd-python is not installed: built-in sd_notify, logging to stderr "
-            "(install python3-systemd or `pip install systemd-python` for the journal)"
+            "(for the journal install the `systemd` extra: pip install 'gesture-teleop[systemd]')"
         )
 
 

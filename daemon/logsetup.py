@@ -44,7 +44,7 @@ def setup_logging(level: str = "info", environ: Mapping[str, str] | None = None)
     root.addHandler(handler)
     root.setLevel(level.upper())
     if missing_journal:
-        from gesture_teleop.daemon.systemd import warn_missing_once
+        from gesture_teleop.common.notify import warn_missing_once
 
         warn_missing_once()
     return target

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from gesture_teleop.common.notify import Notifier
 from gesture_teleop.daemon.config import ConfigError, DaemonConfig, Layer, load_config
 from gesture_teleop.daemon.feeds import (
     FastFeed,
@@ -28,7 +29,6 @@ from gesture_teleop.daemon.loop import TeleopLoop
 from gesture_teleop.daemon.policy.base import TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.signals import SignalFlags
-from gesture_teleop.daemon.systemd import Notifier
 from gesture_teleop.protocol.messages import ProfileId
 
 log = logging.getLogger("gesture_teleop.daemon")

@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s gesture-sim %(levelname)s %(message)s",
     )
-    from gesture_teleop.daemon.systemd import Notifier
+    from gesture_teleop.common.notify import Notifier
     from gesture_teleop.protocol.transports import transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint

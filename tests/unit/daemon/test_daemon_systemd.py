@@ -7,7 +7,7 @@ import socket
 from pathlib import Path
 
 import pytest
-from gesture_teleop.daemon import systemd as sd
+from gesture_teleop.common import notify as sd
 from gesture_teleop.daemon.logsetup import setup_logging, under_systemd
 
 
