@@ -2,7 +2,8 @@
 
 `gesture-daemon [run options]` (no subcommand) runs the service; the other
 subcommands live in daemon/commands/<name>.py, each with `HELP`,
-`add_arguments(parser)` and `run(args) -> int`.
+`add_arguments(parser)` and `run(args) -> int`. `gesture-daemon --help` shows the
+subcommands and then the run options.
 """
 
 from __future__ import annotations
@@ -11,8 +12,11 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate")
+from gesture_teleop.common.version import version_line
+
+SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate", "protocol")
 DEFAULT_SUBCOMMAND = "run"
+TOP_LEVEL_FLAGS = ("-h", "--help", "--version")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,20 +28,36 @@ def build_parser() -> argparse.ArgumentParser:
             "(same as `gesture-daemon run`)."
         ),
     )
+    parser.add_argument("--version", action="version", version=version_line("gesture-daemon"))
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         module = importlib.import_module(f"gesture_teleop.daemon.commands.{name}")
         sub = subparsers.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(sub)
         sub.set_defaults(handler=module.run)
+    parser.set_defaults(run_parser=subparsers.choices[DEFAULT_SUBCOMMAND])
     return parser
+
+
+def full_help(parser: argparse.ArgumentParser) -> str:
+    """The top-level help, then the run options (what `gesture-daemon` alone accepts)."""
+    run_parser: argparse.ArgumentParser = parser.get_default("run_parser")
+    return (
+        parser.format_help()
+        + f"\nrun options (`gesture-daemon [{DEFAULT_SUBCOMMAND}] [options]`):\n\n"
+        + run_parser.format_help()
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
+    parser = build_parser()
+    if argv and argv[0] in ("-h", "--help"):
+        sys.stdout.write(full_help(parser))
+        return 0
+    if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in TOP_LEVEL_FLAGS):
         argv.insert(0, DEFAULT_SUBCOMMAND)
-    args = build_parser().parse_args(argv)
+    args = parser.parse_args(argv)
     return int(args.handler(args) or 0)
 
 

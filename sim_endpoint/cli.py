@@ -25,6 +25,7 @@ log = logging.getLogger("gesture-sim")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gesture_teleop.common.version import version_line
     from gesture_teleop.protocol.transports import add_transport_arguments
 
     parser = argparse.ArgumentParser(
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         + ", ".join(f"{robot} -> {scene}" for robot, scene in DEFAULT_SCENE.items())
         + ". See docs/SIM.md.",
     )
+    parser.add_argument("--version", action="version", version=version_line("gesture-sim"))
     add_transport_arguments(parser)
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--robot", required=True, choices=sorted(ROBOTS), help="robot to emulate")
