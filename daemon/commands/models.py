@@ -1,6 +1,7 @@
 """`gesture-daemon models`: provision and check the MediaPipe models.
 
-gesture-daemon models fetch [--models-dir DIR]   download, build, verify (idempotent)
+gesture-daemon models fetch [--models-dir DIR]   download, build, verify (idempotent); progress
+                                                 bars on a terminal (-q: none)
 gesture-daemon models verify [--models-dir DIR]  check the cache; exit 1 if incomplete
 gesture-daemon models path [--models-dir DIR]    print the cache folder
 """
@@ -25,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--wheel", type=Path, default=None, help="fetch: use this mediapipe 0.10.21 wheel file"
     )
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="fetch: no progress bars or messages"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,8 +46,13 @@ def run(args: argparse.Namespace) -> int:
             ok &= good
             print(f"{'ok' if good else 'MISSING/BAD'}  {path}")
         return 0 if ok else 1
+    from gesture_teleop.common.progress import wants_progress
+
+    progress = wants_progress(args.quiet)
+    if not args.quiet and not progress and (args.force or not models.cached_models_ok(models_dir)):
+        print(f"fetching {models.WHEEL_REQUIREMENT} and building the models ...", file=sys.stderr)
     try:
-        models.fetch_models(models_dir, wheel=args.wheel, force=args.force)
+        models.fetch_models(models_dir, wheel=args.wheel, force=args.force, progress=progress)
     except models.ModelError as exc:
         print(f"gesture-daemon models fetch: {exc}", file=sys.stderr)
         return 1

@@ -35,11 +35,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--num-hands", type=int, default=2, choices=(1, 2))
     parser.add_argument("--pose", action="store_true", help="also record the body pose")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress on stderr (a bar on a terminal)"
+    )
     add_model_arguments(parser)
 
 
+def expected_frames(source: object, max_frames: int) -> int | None:
+    """How many frames the recording will have, if known (the progress bar's total)."""
+    from gesture_teleop.daemon.sources.files import ImageFilesSource, VideoFileSource
+
+    known = None
+    if isinstance(source, VideoFileSource) and source.frame_count > 0:
+        known = source.frame_count
+    elif isinstance(source, ImageFilesSource):
+        known = len(source.paths)
+    if max_frames:
+        return min(known, max_frames) if known else max_frames
+    return known
+
+
 def run(args: argparse.Namespace) -> int:
+    from gesture_teleop.common.progress import progress_bar, wants_progress
     from gesture_teleop.daemon.perception.hands import HandTracker
     from gesture_teleop.daemon.perception.models import ModelError, models_from_args
     from gesture_teleop.daemon.perception.pose import PoseTracker
@@ -50,10 +67,13 @@ def run(args: argparse.Namespace) -> int:
         TraceWriter,
         open_source,
     )
+    from tqdm import tqdm
+
+    show_bar = wants_progress(args.quiet)
 
     def say(text: str) -> None:
         if not args.quiet:
-            print(text, file=sys.stderr)
+            tqdm.write(text, file=sys.stderr)  # above the bar, if there is one
 
     try:
         paths = models_from_args(args, need_pose=args.pose)
@@ -73,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
     pose = PoseTracker(paths.pose) if args.pose else None
     bad = 0
     status = 0
-    with source, hands, TraceWriter(args.out) as writer:
+    bar = progress_bar(
+        show_bar, total=expected_frames(source, args.max_frames), desc="record", unit="frame"
+    )
+    with source, hands, bar, TraceWriter(args.out) as writer:
         try:
             while not args.max_frames or writer.count < args.max_frames:
                 try:
@@ -84,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
                     continue
                 if item is None:
                     break
+                bar.update()
                 if not isinstance(item, Frame):  # a trace: copy it
                     writer.write(item)
                     continue
@@ -99,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
                         pose=pose.detect(item.image, t_ms) if pose else None,
                     )
                 )
-                if writer.count % 100 == 0:
+                if writer.count % 100 == 0 and not show_bar:
                     say(f"{writer.count} frames")
         except KeyboardInterrupt:
             say("interrupted")
