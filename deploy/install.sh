@@ -7,9 +7,12 @@
 #
 # What it does (each step is idempotent; re-running upgrades in place):
 #   1. apt: python3-venv and the build deps of systemd-python (skipped with --root/--no-apt)
-#   2. a venv at PREFIX/venv with gesture-teleop and the exact versions of uv.lock
+#   2. a venv at PREFIX/venv with exactly the locked set of uv.lock (the daemon's
+#      dependencies + the systemd extra, + the sim extra with --with-sim; anything else in
+#      the venv is removed), then gesture-teleop itself without dependencies
 #   3. the MediaPipe models into PREFIX/models (fetched from PyPI, sha256-verified),
-#      or copied from --models-from DIR and verified
+#      or copied from --models-from DIR and verified; the service itself never fetches
+#   3b. with a JDK (javac, jar): PREFIX/share/java/gesture-teleop-lcmtypes.jar for lcm-spy
 #   4. /etc/gesture-teleop/daemon.toml (kept if it already exists; the new example goes
 #      next to it as daemon.toml.example)
 #   5. the systemd units (PREFIX substituted), daemon-reload, enable gesture-daemon
@@ -25,6 +28,7 @@ APT=1
 ENABLE=1
 START=0
 WITH_SIM=0
+SYSTEMD_PYTHON=1
 WHEEL=""
 MODELS_FROM=""
 PYTHON=${PYTHON:-python3}
@@ -41,7 +45,9 @@ Options:
   --dry-run           print the steps, change nothing
   --wheel FILE        install this gesture-teleop wheel (default: build one from $SRC)
   --models-from DIR   copy the .task models from DIR instead of fetching them
-  --with-sim          also enable gesture-sim.service (the PyBullet endpoint)
+  --with-sim          also install the sim extra (PyBullet) and enable gesture-sim.service
+  --no-systemd-python leave out the systemd extra (wheels only, nothing to compile; the
+                      daemon then uses its built-in sd_notify and logs to stderr)
   --no-apt            do not install Debian packages
   --no-enable         install the units but do not enable them
   --start             start (restart) gesture-daemon after installing
@@ -57,6 +63,7 @@ while [ $# -gt 0 ]; do
     --wheel) WHEEL=$2; shift 2 ;;
     --models-from) MODELS_FROM=$2; shift 2 ;;
     --with-sim) WITH_SIM=1; shift ;;
+    --no-systemd-python) SYSTEMD_PYTHON=0; shift ;;
     --no-apt) APT=0; shift ;;
     --no-enable) ENABLE=0; shift ;;
     --start) START=1; shift ;;
@@ -111,31 +118,36 @@ fi
 # --- 2. venv ---------------------------------------------------------------------------
 step "venv $DEST/venv"
 UV=$(command -v uv || true)
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+if [ -z "$UV" ]; then  # a throw-away uv (the sync below keeps only the locked set in the venv)
+  run "$PYTHON" -m venv "$WORK/uv"
+  run "$WORK/uv/bin/python" -m pip install -q uv
+  UV="$WORK/uv/bin/uv"
+fi
 run mkdir -p "$DEST"
 if [ ! -x "$DEST/venv/bin/python" ]; then
-  if [ -n "$UV" ]; then
-    run "$UV" venv -q --python "$PYTHON" "$DEST/venv"
-  else
-    run "$PYTHON" -m venv "$DEST/venv"
-  fi
+  run "$UV" venv -q --python "$PYTHON" "$DEST/venv"
 else
   echo "    exists (upgrading in place)"
 fi
-if [ -z "$UV" ]; then
-  run "$DEST/venv/bin/python" -m pip install -q --upgrade pip uv
-  UV="$DEST/venv/bin/uv"
-fi
-WORK=$(mktemp -d)
-trap 'rm -rf "$WORK"' EXIT
 if [ -z "$WHEEL" ]; then
   run "$UV" build -q --wheel -o "$WORK/dist" "$SRC"
   WHEEL="$WORK/dist/gesture_teleop-*.whl"
 fi
-# The exact versions of uv.lock (no dev tools), then the project itself.
-run "$UV" export -q --frozen --no-dev --no-hashes --no-emit-project --project "$SRC" \
+# Exactly the locked set (hash-checked, the lock's overrides applied: no GUI OpenCV, no
+# sounddevice), then the project itself without dependencies (its metadata names mediapipe's
+# own, which the lock overrides).
+EXTRAS=""
+if [ "$SYSTEMD_PYTHON" = 1 ]; then EXTRAS="$EXTRAS --extra systemd"; fi
+if [ "$WITH_SIM" = 1 ]; then EXTRAS="$EXTRAS --extra sim"; fi
+# shellcheck disable=SC2086  # EXTRAS is a list of flags
+run "$UV" export -q --frozen --no-dev --no-emit-project $EXTRAS --project "$SRC" \
   -o "$WORK/requirements.txt"
+run "$UV" pip sync -q --require-hashes --python "$DEST/venv/bin/python" "$WORK/requirements.txt"
 # shellcheck disable=SC2086  # WHEEL may be a glob
-run "$UV" pip install -q --python "$DEST/venv/bin/python" -r "$WORK/requirements.txt" $WHEEL
+run "$UV" pip install -q --no-deps \
+  --python "$DEST/venv/bin/python" $WHEEL
 run mkdir -p "$DEST/share/doc"
 for doc in deploy/README.md docs/SERVICE.md docs/SECURITY.md; do
   if [ -f "$SRC/$doc" ]; then run install -m 0644 "$SRC/$doc" "$DEST/share/doc/"; fi
@@ -149,6 +161,13 @@ if [ -n "$MODELS_FROM" ]; then
   run "$DEST/venv/bin/gesture-daemon" models verify --models-dir "$DEST/models"
 else
   run "$DEST/venv/bin/gesture-daemon" models fetch --models-dir "$DEST/models"
+fi
+JAR="$DEST/share/java/gesture-teleop-lcmtypes.jar"
+if command -v javac >/dev/null 2>&1 && command -v jar >/dev/null 2>&1; then
+  step "lcm-spy types $JAR"
+  run "$DEST/venv/bin/gesture-daemon" protocol java-jar "$JAR"
+else
+  echo "    no JDK: lcm-spy types skipped (later: gesture-daemon protocol java-jar FILE)"
 fi
 run chmod -R a+rX "$DEST"
 
