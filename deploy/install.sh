@@ -8,7 +8,7 @@
 # What it does (each step is idempotent; re-running upgrades in place):
 #   1. apt: python3-venv and the build deps of systemd-python (skipped with --root/--no-apt)
 #   2. a venv at PREFIX/venv with exactly the locked set of uv.lock (the daemon's
-#      dependencies + the systemd extra, + the sim extra with --with-sim; anything else in
+#      dependencies + the systemd extra, + sim and can-multicast with --with-sim; anything else in
 #      the venv is removed), then gesture-teleop itself without dependencies
 #   3. the MediaPipe models into PREFIX/models (fetched from PyPI, sha256-verified),
 #      or copied from --models-from DIR and verified; the service itself never fetches
@@ -35,7 +35,7 @@ PYTHON=${PYTHON:-python3}
 SRC=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 usage() {
-  sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'
   cat <<EOF
 
 Options:
@@ -45,7 +45,8 @@ Options:
   --dry-run           print the steps, change nothing
   --wheel FILE        install this gesture-teleop wheel (default: build one from $SRC)
   --models-from DIR   copy the .task models from DIR instead of fetching them
-  --with-sim          also install the sim extra (PyBullet) and enable gesture-sim.service
+  --with-sim          also install the sim and can-multicast extras (PyBullet, CAN over UDP
+                      multicast) and enable gesture-sim.service
   --no-systemd-python leave out the systemd extra (wheels only, nothing to compile; the
                       daemon then uses its built-in sd_notify and logs to stderr)
   --no-apt            do not install Debian packages
@@ -140,7 +141,7 @@ fi
 # own, which the lock overrides).
 EXTRAS=""
 if [ "$SYSTEMD_PYTHON" = 1 ]; then EXTRAS="$EXTRAS --extra systemd"; fi
-if [ "$WITH_SIM" = 1 ]; then EXTRAS="$EXTRAS --extra sim"; fi
+if [ "$WITH_SIM" = 1 ]; then EXTRAS="$EXTRAS --extra sim --extra can-multicast"; fi
 # shellcheck disable=SC2086  # EXTRAS is a list of flags
 run "$UV" export -q --frozen --no-dev --no-emit-project $EXTRAS --project "$SRC" \
   -o "$WORK/requirements.txt"

@@ -41,7 +41,7 @@ LEFT_OUT = {  # never in the daemon's set: name -> why
     "sounddevice": "only mediapipe's audio tasks import it, guarded (override)",
     "cffi": "sounddevice's dependency",
     "pycparser": "sounddevice's dependency",
-    "msgpack": "never imported",
+    "msgpack": "only python-can's udp_multicast bus needs it: the `can-multicast` extra",
     "pybullet": "the `sim` extra (gesture-sim only; no aarch64 or cp312 wheel)",
     "systemd-python": "the `systemd` extra (sdist only; the daemon has a fallback)",
 }
