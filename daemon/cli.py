@@ -51,6 +51,9 @@ def full_help(parser: argparse.ArgumentParser) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv == ["--version"]:  # without building the parser (which imports every command)
+        print(version_line("gesture-daemon"))
+        return 0
     parser = build_parser()
     if argv and argv[0] in ("-h", "--help"):
         sys.stdout.write(full_help(parser))

@@ -125,7 +125,7 @@ def installed_names_and_versions(python: Path) -> dict[str, str]:
         "import importlib.metadata as m, json;"
         "print(json.dumps({d.metadata['Name']: d.version for d in m.distributions()}))"
     )
-    out = subprocess.run([python, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([python, "-c", code], capture_output=True, text=True, check=True, cwd="/")
     return {canonicalize_name(k): v for k, v in json.loads(out.stdout).items()}
 
 
