@@ -14,3 +14,4 @@ from .heartbeat_t import heartbeat_t as heartbeat_t
 from .mode_state_t import mode_state_t as mode_state_t
 from .reject_counters_t import reject_counters_t as reject_counters_t
 from .robot_state_t import robot_state_t as robot_state_t
+from .view_frame_t import view_frame_t as view_frame_t

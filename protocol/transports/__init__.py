@@ -1,4 +1,4 @@
-"""Transports by name: `open_transport("lcm" | "can" | "inproc", **options)`.
+"""Transports by name: `open_transport("lcm" | "can" | "zenoh" | "inproc", **options)`.
 
 The daemon and the sim endpoint share one set of CLI flags:
 `add_transport_arguments(parser)` adds them and `transport_from_args(args)`
@@ -16,12 +16,15 @@ from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 TRANSPORTS: dict[str, tuple[str, str]] = {
     "lcm": ("gesture_teleop.protocol.transports.lcm_transport", "LcmTransport"),
     "can": ("gesture_teleop.protocol.transports.can_transport", "CanTransport"),
+    "zenoh": ("gesture_teleop.protocol.transports.zenoh_transport", "ZenohTransport"),
     "inproc": ("gesture_teleop.protocol.transports.inproc", "InprocTransport"),
 }
 DEFAULT_TRANSPORT = "lcm"
 DEFAULT_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 DEFAULT_CAN_INTERFACE = "socketcan"
 DEFAULT_CAN_CHANNEL = "can0"
+DEFAULT_ROBOT_NAME = "robot"
+ZENOH_MODES = ("peer", "client")
 
 __all__ = [
     "DEFAULT_CHANNEL_PREFIX",
@@ -29,8 +32,10 @@ __all__ = [
     "MessageCallback",
     "Transport",
     "add_transport_arguments",
+    "add_zenoh_arguments",
     "open_transport",
     "transport_from_args",
+    "zenoh_options",
 ]
 
 
@@ -39,6 +44,7 @@ def open_transport(name: str, **options) -> Transport:
 
     lcm:    url=None (-> $LCM_DEFAULT_URL or udpm://239.255.76.67:7667?ttl=0), channel_prefix="GT_"
     can:    interface="socketcan", channel="can0", plus any python-can Bus keyword
+    zenoh:  robot_name="robot", mode=None (peer), connect=(), listen=(), config_file=None
     inproc: bus="default", channel_prefix="GT_"
     """
     try:
@@ -83,6 +89,55 @@ def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_CHANNEL_PREFIX,
         help="prefix of the LCM channel names, one per robot (default: %(default)s)",
     )
+    add_zenoh_arguments(parser)
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("zenoh (--transport zenoh)")
+    group.add_argument(
+        "--zenoh-connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=None,
+        help="connect to this router or peer, e.g. tcp/10.0.0.2:7447 or tls/router.example:7447 "
+        "(repeatable)",
+    )
+    group.add_argument(
+        "--zenoh-listen",
+        metavar="ENDPOINT",
+        action="append",
+        default=None,
+        help="listen here for peers (peer mode; repeatable; default: 127.0.0.1 only)",
+    )
+    group.add_argument(
+        "--zenoh-mode",
+        choices=ZENOH_MODES,
+        default=None,
+        help="peer (default; finds local peers) or client (through one router)",
+    )
+    group.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help="a native Zenoh JSON5 config (TLS, routers, ...); the flags above override it",
+    )
+    group.add_argument(
+        "--robot-name",
+        metavar="NAME",
+        default=None,
+        help=f"the robot's key space gt/NAME/... (default: {DEFAULT_ROBOT_NAME})",
+    )
+
+
+def zenoh_options(args: argparse.Namespace) -> dict:
+    """The `open_transport("zenoh", ...)` options the zenoh flags give."""
+    return {
+        "robot_name": getattr(args, "robot_name", None) or DEFAULT_ROBOT_NAME,
+        "mode": getattr(args, "zenoh_mode", None),
+        "connect": tuple(getattr(args, "zenoh_connect", None) or ()),
+        "listen": tuple(getattr(args, "zenoh_listen", None) or ()),
+        "config_file": getattr(args, "zenoh_config", None),
+    }
 
 
 def transport_from_args(args: argparse.Namespace) -> Transport:
@@ -90,4 +145,6 @@ def transport_from_args(args: argparse.Namespace) -> Transport:
         return open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix)
     if args.transport == "can":
         return open_transport("can", interface=args.can_interface, channel=args.can_channel)
+    if args.transport == "zenoh":
+        return open_transport("zenoh", **zenoh_options(args))
     return open_transport("inproc", channel_prefix=args.channel_prefix)

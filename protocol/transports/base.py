@@ -12,12 +12,15 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 
 from gesture_teleop.protocol.messages import Message, RejectCounters
+from gesture_teleop.protocol.view import ViewCallback, ViewFrame
 
 MessageCallback = Callable[[Message], None]
 
 
 class Transport(ABC):
     name: str
+    #: whether `publish_view` / `subscribe_view` work on this wire (LCM, Zenoh, inproc)
+    carries_view: bool = False
 
     @abstractmethod
     def publish(self, msg: Message) -> None:
@@ -43,6 +46,15 @@ class Transport(ABC):
 
     @abstractmethod
     def close(self) -> None: ...
+
+    def publish_view(self, frame: ViewFrame) -> None:
+        """Send one robot-view frame (protocol/view.py): dropped, never queued, when busy."""
+        raise NotImplementedError(f"the {self.name} transport carries no robot view")
+
+    def subscribe_view(self, callback: ViewCallback) -> None:
+        """Call `callback(frame)` for every newer view frame, from the transport's own
+        receive thread (never from `poll`): a view neither waits for nor delays commands."""
+        raise NotImplementedError(f"the {self.name} transport carries no robot view")
 
     def __enter__(self) -> Transport:
         return self

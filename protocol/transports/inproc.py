@@ -20,6 +20,7 @@ from gesture_teleop.protocol.lcm_codec import LcmCodec
 from gesture_teleop.protocol.messages import Message, RejectCounters
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import LcmReceiver, Subscriptions
+from gesture_teleop.protocol.view import ViewCallback, ViewFrame, ViewReceiver, encode_view
 
 _BUSES: dict[str, list[InprocTransport]] = {}
 _BUSES_LOCK = threading.Lock()
@@ -27,6 +28,7 @@ _BUSES_LOCK = threading.Lock()
 
 class InprocTransport(Transport):
     name = "inproc"
+    carries_view = True
 
     def __init__(self, bus: str = "default", channel_prefix: str = DEFAULT_CHANNEL_PREFIX) -> None:
         self.bus = bus
@@ -42,9 +44,14 @@ class InprocTransport(Transport):
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
+        self._view = ViewReceiver()
         self._closed = False
         with _BUSES_LOCK:
             _BUSES.setdefault(bus, []).append(self)
+
+    @property
+    def session(self) -> int:
+        return self._codec.session
 
     def publish(self, msg: Message) -> None:
         data = self._codec.encode(msg)
@@ -64,6 +71,17 @@ class InprocTransport(Transport):
         self._queue.append((channel, data))
         with contextlib.suppress(BlockingIOError):  # the pipe is already full of wake-ups
             os.write(self._wake_w, b"\0")
+
+    def publish_view(self, frame: ViewFrame) -> None:
+        """Handed to every other member's view callbacks at once, on this thread."""
+        data = encode_view(frame, self._codec.session)
+        with _BUSES_LOCK:
+            members = [m for m in _BUSES.get(self.bus, ()) if m is not self and m._view]
+        for member in members:
+            member._view.handle(data)
+
+    def subscribe_view(self, callback: ViewCallback) -> None:
+        self._view.add(callback)
 
     def subscribe(self, callback: MessageCallback, types: tuple[type, ...] | None = None) -> None:
         self._subscriptions.add(callback, types)

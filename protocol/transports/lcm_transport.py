@@ -7,9 +7,11 @@ own socket, so the transport drops into select/epoll loops.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import select
+import threading
 
 import lcm
 from gesture_teleop.protocol.channels import DEFAULT_CHANNEL_PREFIX, channel_name
@@ -19,6 +21,13 @@ from gesture_teleop.protocol.messages import Message, RejectCounters
 from gesture_teleop.protocol.transports import DEFAULT_LCM_URL
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import LcmReceiver, Subscriptions
+from gesture_teleop.protocol.view import (
+    VIEW_CHANNEL,
+    ViewCallback,
+    ViewFrame,
+    ViewReceiver,
+    encode_view,
+)
 
 MAX_MESSAGES_PER_POLL = 10_000  # a flood cannot keep poll() from returning
 
@@ -29,6 +38,7 @@ def default_lcm_url() -> str:
 
 class LcmTransport(Transport):
     name = "lcm"
+    carries_view = True
 
     def __init__(
         self, url: str | None = None, channel_prefix: str = DEFAULT_CHANNEL_PREFIX
@@ -52,6 +62,8 @@ class LcmTransport(Transport):
         self._lcm_subscription = None
         self._accepted = 0
         self._channels = {}
+        self._view_channel = channel_prefix + VIEW_CHANNEL
+        self._view_listener: _ViewListener | None = None
 
     @property
     def session(self) -> int:
@@ -78,7 +90,17 @@ class LcmTransport(Transport):
             self._lcm_subscription = self._lc.subscribe(pattern, self._on_message)
 
     def _on_message(self, channel: str, data: bytes) -> None:
+        if channel == self._view_channel:
+            return  # the robot's view has its own listener (subscribe_view), never poll()
         self._accepted += self._receiver.handle(channel, data)
+
+    def publish_view(self, frame: ViewFrame) -> None:
+        self._lc.publish(self._view_channel, encode_view(frame, self.session))
+
+    def subscribe_view(self, callback: ViewCallback) -> None:
+        if self._view_listener is None:
+            self._view_listener = _ViewListener(self.url, self._view_channel)
+        self._view_listener.receiver.add(callback)
 
     def poll(self, timeout: float = 0.0) -> int:
         self._accepted = 0
@@ -101,7 +123,39 @@ class LcmTransport(Transport):
     def close(self) -> None:
         if self._lc is None:
             return
+        if self._view_listener is not None:
+            self._view_listener.close()
+            self._view_listener = None
         if self._lcm_subscription is not None:
             self._lc.unsubscribe(self._lcm_subscription)
             self._lcm_subscription = None
         self._lc = None
+
+
+class _ViewListener:
+    """The view channel on its own LCM instance and thread, so a 12 KB frame is never
+    handled inside the command `poll()` and views arrive whether or not anyone polls."""
+
+    def __init__(self, url: str, channel: str) -> None:
+        self.receiver = ViewReceiver()
+        self._lc = lcm.LCM(url)
+        self._subscription = self._lc.subscribe(re.escape(channel), self._on_message)
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lcm-view", daemon=True)
+        self._thread.start()
+
+    def _on_message(self, channel: str, data: bytes) -> None:
+        self.receiver.handle(data)
+
+    def _run(self) -> None:
+        fd = self._lc.fileno()
+        while not self._closed.is_set():
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            if ready and not self._closed.is_set():
+                with contextlib.suppress(OSError):
+                    self._lc.handle_timeout(0)
+
+    def close(self) -> None:
+        self._closed.set()
+        self._thread.join(timeout=1.0)
+        self._lc.unsubscribe(self._subscription)
