@@ -23,12 +23,12 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, get_origin, get_type_hints
 
 DEFAULT_CONFIG_PATH = Path("/etc/gesture-teleop/daemon.toml")
 ENV_PREFIX = "GESTURE_TELEOP_"
 CONFIG_ENV = "GESTURE_TELEOP_CONFIG"
-TRANSPORTS = ("lcm", "can", "inproc")
+TRANSPORTS = ("lcm", "can", "zenoh", "inproc")
 LOG_LEVELS = ("debug", "info", "warning", "error")
 
 
@@ -59,9 +59,49 @@ class TransportConfig:
     can_interface: str = "socketcan"
     can_channel: str = "can0"
     channel_prefix: str = ""  # empty: the protocol's default prefix
+    # zenoh (protocol/transports/zenoh_transport.py); empty: the transport's defaults
+    robot_name: str = ""  # the key space gt/<robot_name>/...
+    zenoh_mode: str = ""  # peer | client
+    zenoh_connect: tuple[str, ...] = ()  # e.g. ["tls/router.example:7447"]
+    zenoh_listen: tuple[str, ...] = ()
+    zenoh_config: str = ""  # a native Zenoh JSON5 file
 
     def __post_init__(self) -> None:
         _require(self.name in TRANSPORTS, "transport.name", f"must be one of {TRANSPORTS}")
+        if self.name == "zenoh":
+            self._check_zenoh()
+
+    def _check_zenoh(self) -> None:
+        from gesture_teleop.protocol.transports import zenoh_transport as zt
+
+        checks = (
+            ("transport.robot_name", zt.check_name, (self.robot_name,) if self.robot_name else ()),
+            ("transport.zenoh_connect", zt.check_endpoint, self.zenoh_connect),
+            ("transport.zenoh_listen", zt.check_endpoint, self.zenoh_listen),
+        )
+        for key, check, values in checks:
+            for value in values:
+                try:
+                    check(key, value)
+                except zt.ZenohConfigError as exc:
+                    raise ConfigError(key, str(exc)[len(key) + 1 :]) from None
+        modes = ("", *zt.MODES)
+        _require(self.zenoh_mode in modes, "transport.zenoh_mode", f"must be one of {zt.MODES}")
+        client_listens = self.zenoh_mode == "client" and bool(self.zenoh_listen)
+        _require(not client_listens, "transport.zenoh_listen", "a client does not listen")
+        config_ok = not self.zenoh_config or Path(self.zenoh_config).is_file()
+        _require(config_ok, "transport.zenoh_config", f"no such file: {self.zenoh_config}")
+
+    def zenoh_options(self) -> dict[str, Any]:
+        options: dict[str, Any] = {
+            "mode": self.zenoh_mode or None,
+            "connect": self.zenoh_connect,
+            "listen": self.zenoh_listen,
+            "config_file": self.zenoh_config or None,
+        }
+        if self.robot_name:
+            options["robot_name"] = self.robot_name
+        return options
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,11 +239,13 @@ class DaemonConfig:
     service: ServiceConfig = field(default_factory=ServiceConfig)
     path: str = ""  # the file it was read from, "" for none
 
-    def transport_options(self) -> dict[str, str]:
+    def transport_options(self) -> dict[str, Any]:
         """Keyword options for ``open_transport(name, **options)`` (empty values left out)."""
         t = self.transport
         if t.name == "can":
             return {"interface": t.can_interface, "channel": t.can_channel}
+        if t.name == "zenoh":
+            return t.zenoh_options()
         options = {"url": t.lcm_url} if t.name == "lcm" else {}
         options["channel_prefix"] = t.channel_prefix
         return {k: v for k, v in options.items() if v}
@@ -240,8 +282,13 @@ def _coerce(raw: Any, kind: Any, key: str, origin: str) -> Any:
             if not isinstance(raw, str):
                 raise ValueError
             return raw
+        if get_origin(kind) is tuple:  # a list of strings: TOML array, env "a,b", flags
+            items = raw.split(",") if isinstance(raw, str) else raw
+            if not isinstance(items, list | tuple) or not all(isinstance(i, str) for i in items):
+                raise ValueError
+            return tuple(item.strip() for item in items if item.strip())
     except (TypeError, ValueError):
-        name = getattr(kind, "__name__", str(kind))
+        name = "list of strings" if get_origin(kind) is tuple else getattr(kind, "__name__", kind)
         raise ConfigError(key, f"expected {name}, got {raw!r}", origin) from None
     if isinstance(raw, Mapping):  # policy.overrides
         return dict(raw)

@@ -168,15 +168,35 @@ def _run(
             log.info("stopped during start-up")
             return 0
         # Nothing has been sent until here.
-        transport = open_transport(config.transport.name, **config.transport_options())
+        try:
+            transport = open_transport(config.transport.name, **config.transport_options())
+        except OSError as exc:  # the network is not there (yet): a restart may help
+            print(f"gesture-daemon: {exc}", file=sys.stderr)
+            return 1
         closers.append(transport.close)
+        if config.transport.name == "zenoh":
+            from gesture_teleop.daemon.robots import robot_problem
+
+            problem = robot_problem(transport, config.policy.profile)
+            if problem:  # still nothing sent
+                print(f"gesture-daemon: {problem}", file=sys.stderr)
+                return 2
         preview = None
         if config.preview.port:
             from gesture_teleop.daemon.preview.overlay import menu_buttons
             from gesture_teleop.daemon.preview.server import PreviewServer
 
+            robot_view = None
+            if transport.carries_view:
+                from gesture_teleop.daemon.preview.robotview import RobotView
+
+                robot_view = RobotView(getattr(transport, "robot_name", ""))
+                transport.subscribe_view(robot_view.on_frame)
             preview = PreviewServer(
-                config.preview, profile_name=config.policy.profile, buttons=menu_buttons(policy)
+                config.preview,
+                profile_name=config.policy.profile,
+                buttons=menu_buttons(policy),
+                robot_view=robot_view,
             ).start()
             closers.append(preview.close)
             log.info("preview on http://%s:%d/", config.preview.bind, preview.port)

@@ -16,6 +16,7 @@ import logging
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 from gesture_teleop.sim_endpoint.robots import ROBOTS
@@ -94,6 +95,25 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--duration", type=float, default=None, metavar="S", help="stop after S sim seconds"
     )
+    view = parser.add_argument_group("robot view (sent back to the operator over LCM/Zenoh)")
+    view.add_argument(
+        "--view-rate",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="camera frames per second, 0 = off (10; lower when rendering exceeds --view-cpu)",
+    )
+    view.add_argument(
+        "--view-size", default="320x240", metavar="WxH", help="frame size in px (320x240)"
+    )
+    view.add_argument("--view-quality", type=int, default=70, metavar="Q", help="JPEG quality (70)")
+    view.add_argument(
+        "--view-cpu",
+        type=float,
+        default=0.1,
+        metavar="FRACTION",
+        help="share of one core the renderer may use (0.1)",
+    )
     parser.add_argument("--pidfile", type=Path, default=None, help="write the process id here")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
@@ -110,10 +130,21 @@ def main(argv: list[str] | None = None) -> int:
     from gesture_teleop.protocol.transports import transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
+    from gesture_teleop.sim_endpoint.view import ViewConfig
 
     if args.gui and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--gui needs a display (DISPLAY is not set)")
     try:
+        width, _, height = args.view_size.partition("x")
+        if not (width.isdigit() and height.isdigit()):
+            raise ValueError(f"--view-size {args.view_size!r}: expected WIDTHxHEIGHT, e.g. 320x240")
+        view = ViewConfig(
+            rate_hz=args.view_rate,
+            width=int(width),
+            height=int(height),
+            jpeg_quality=args.view_quality,
+            cpu_budget=args.view_cpu,
+        )
         config = EndpointConfig(
             robot=args.robot,
             scene=args.scene,
@@ -126,14 +157,21 @@ def main(argv: list[str] | None = None) -> int:
             snapshot_every_s=args.snapshot_every,
             snapshot_dir=args.snapshot_dir,
             duration_s=args.duration,
+            view=view,
         )
     except ValueError as exc:
         parser.error(str(exc))
     try:
         transport = transport_from_args(args)
+    except OSError as exc:  # the network or bus is not there (yet): worth a restart
+        log.error("cannot open the %s transport: %s", args.transport, exc)
+        return 1
     except Exception as exc:
         log.error("cannot open the %s transport: %s", args.transport, exc)
         return 2
+    announce = getattr(transport, "announce", None)
+    if announce is not None:  # Zenoh: a liveliness token gt/<name>/alive/<profile>/<holder>
+        announce(profile=config.robot)
     endpoint = None
     notifier = Notifier()
     try:
@@ -153,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             config.watchdog_ms,
         )
         notifier.notify_ready(f"{config.robot} in {config.scene_name}")
+        started = time.monotonic()
         stats = endpoint.run(on_tick=notifier.tick)
         notifier.stopping()
         log.info(
@@ -166,6 +205,24 @@ def main(argv: list[str] | None = None) -> int:
             stats.overruns,
             len(stats.snapshots),
         )
+        age = stats.latency_summary_ms("wire")
+        if age:
+            log.info(
+                "command age (sender stamp -> received): median %.1f ms, p99 %.1f ms, "
+                "max %.1f ms over %d",
+                age["median"],
+                age["p99"],
+                age["max"],
+                age["n"],
+            )
+        if endpoint.view is not None:
+            view = endpoint.view
+            log.info(
+                "view: %d frames, renderer CPU %.2f s (%.1f %% of one core)",
+                view.frames,
+                view.render_cpu_s,
+                100 * view.render_cpu_s / max(time.monotonic() - started, 1e-9),
+            )
         return 0
     finally:
         if endpoint is not None:

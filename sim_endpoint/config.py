@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
+from gesture_teleop.sim_endpoint.view import ViewConfig
 from gesture_teleop.sim_endpoint.world import PHYSICS_HZ
 
 WATCHDOG_FEEDS = ("auto", "base", "any")
@@ -32,6 +33,9 @@ class EndpointConfig:
     snapshot_every_s: float | None = None  # sim seconds between automatic snapshots
     snapshot_dir: Path = Path("snapshots")
     duration_s: float | None = None  # sim seconds, None: until stopped
+    # The robot's camera sent back to the operator (sim_endpoint/view.py); off unless asked
+    # for (gesture-sim turns it on at 10 Hz by default).
+    view: ViewConfig = field(default_factory=lambda: ViewConfig(rate_hz=0.0))
 
     def __post_init__(self) -> None:
         if self.robot not in ROBOTS:

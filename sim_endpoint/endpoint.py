@@ -30,6 +30,7 @@ from gesture_teleop.protocol.messages import (
     EStop,
     Gripper,
     HandJoints,
+    Heartbeat,
     Message,
     RejectCounters,
     RobotState,
@@ -42,6 +43,7 @@ from gesture_teleop.sim_endpoint.scenes import make_scene
 from gesture_teleop.sim_endpoint.scenes.base import Scene
 from gesture_teleop.sim_endpoint.snapshot import write_snapshot
 from gesture_teleop.sim_endpoint.state import build_state
+from gesture_teleop.sim_endpoint.view import ViewStreamer
 from gesture_teleop.sim_endpoint.watchdog import EStopLatch, Watchdog
 from gesture_teleop.sim_endpoint.world import World
 
@@ -120,6 +122,10 @@ class Endpoint:
         self._next_state = 1.0 / config.state_rate_hz
         if transport is not None:
             transport.subscribe(self.handle, COMMAND_TYPES)
+        self.view: ViewStreamer | None = None
+        if transport is not None and config.view.enabled and transport.carries_view:
+            self.view = ViewStreamer(config.view, config.robot, config.scene_name, transport)
+            transport.subscribe(self.view.on_heartbeat, (Heartbeat,))
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -208,6 +214,8 @@ class Endpoint:
         if self._snapshot_requested:
             self._snapshot_requested = False
             self.snapshot()
+        if self.view is not None:
+            self.view.tick(self.world.client)
 
     def publish_state(self) -> RobotState:
         self._state_seq += 1
@@ -275,4 +283,6 @@ class Endpoint:
             self.tick()
 
     def close(self) -> None:
+        if self.view is not None:
+            self.view.close()
         self.world.close()

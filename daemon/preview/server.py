@@ -5,7 +5,9 @@ render thread draws and JPEG-encodes the newest offered frame at up to ``max_fps
 only while someone watches (a stream client, or a /frame.jpg or /status.json request in
 the last 2 s). Bound to 127.0.0.1 by default: the preview shows the operator's camera.
 
-Routes: ``/`` (page), ``/stream.mjpg``, ``/frame.jpg``, ``/status.json``.
+Routes: ``/`` (page), ``/stream.mjpg``, ``/frame.jpg``, ``/status.json``; with a robot view
+(daemon/preview/robotview.py) also ``/robot.jpg`` (the robot's newest camera frame) and
+``/robot.json`` (its rate, age and the measured round trip).
 """
 
 from __future__ import annotations
@@ -36,8 +38,10 @@ class PreviewServer:
         *,
         profile_name: str = "",
         buttons: Sequence[MenuButton] = (),
+        robot_view: Any = None,
     ) -> None:
         self.config = config
+        self.robot_view = robot_view
         self.profile_name = profile_name
         self.buttons = tuple(buttons)
         self._cond = threading.Condition()
@@ -192,6 +196,15 @@ class PreviewServer:
                         self.send_error(HTTPStatus.SERVICE_UNAVAILABLE, "no frame yet")
                 elif path == "/stream.mjpg":
                     self._stream()
+                elif path == "/robot.jpg" and server.robot_view is not None:
+                    _, jpeg = server.robot_view.latest()
+                    if jpeg:
+                        self._send(jpeg, "image/jpeg")
+                    else:
+                        self.send_error(HTTPStatus.SERVICE_UNAVAILABLE, "no robot view yet")
+                elif path == "/robot.json" and server.robot_view is not None:
+                    body = json.dumps(server.robot_view.status()).encode()
+                    self._send(body, "application/json")
                 else:
                     self.send_error(HTTPStatus.NOT_FOUND)
 

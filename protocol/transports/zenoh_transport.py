@@ -333,7 +333,7 @@ class ZenohTransport(Transport):
     @property
     def view_watched(self) -> bool:
         """Whether any subscriber matches the view key (the robot renders only then)."""
-        return bool(self._view_pub().matching_status)
+        return bool(self._view_pub().matching_status.matching)
 
     # --- receive ----------------------------------------------------------------------
 

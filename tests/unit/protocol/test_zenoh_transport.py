@@ -228,6 +228,7 @@ def test_view_frames_arrive_on_their_own_path_newest_only(pair) -> None:
         threads.add(threading.current_thread().name)
         frames.append(frame)
 
+    assert not robot.view_watched  # nobody subscribes yet: the robot would not render
     daemon.subscribe_view(on_frame)
     image = jpeg()
     assert wait_until(lambda: robot.view_watched, 5.0)
