@@ -171,7 +171,7 @@ run "$DEST/venv/bin/gesture-daemon" --check-config --config "$ETC/daemon.toml"
 # --- 5. systemd units ------------------------------------------------------------------
 step "systemd units $UNITS"
 run mkdir -p "$UNITS"
-for unit in gesture-daemon.service gesture-sim.service; do
+for unit in gesture-daemon.service gesture-sim.service gesture-router.service; do
   if [ "$DRY_RUN" = 0 ]; then
     sed -e "s#/opt/gesture-teleop#$PREFIX#g" -e "s#/etc/gesture-teleop#$SYSCONFDIR#g" \
       "$SRC/deploy/$unit" > "$WORK/$unit"

@@ -137,3 +137,42 @@ def test_install_into_a_temporary_root_is_idempotent(tmp_path: Path) -> None:
     add_systemd_tree(root)
     result = verify(root)
     assert result.returncode == 0 and result.stderr == "", result.stderr
+
+
+def test_router_unit_verifies_with_and_without_tls_and_is_hardened(tmp_path: Path) -> None:
+    root = tmp_path / "root"
+    add_systemd_tree(root)
+    units = root / "etc/systemd/system"
+    units.mkdir(parents=True)
+    shutil.copy2(DEPLOY / "gesture-router.service", units / "gesture-router.service")
+    bindir = root / "opt/gesture-teleop/venv/bin"
+    bindir.mkdir(parents=True)
+
+    def verify_router() -> subprocess.CompletedProcess:
+        return subprocess.run(
+            ["systemd-analyze", "verify", f"--root={root}", "gesture-router.service"],
+            capture_output=True,
+            text=True,
+        )
+
+    assert "is not executable" in verify_router().stderr  # ExecStart must exist
+    shutil.copy2(Path(sys.executable).parent / "gesture-router", bindir / "gesture-router")
+    result = verify_router()
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    text = (DEPLOY / "gesture-router.service").read_text()
+    for directive in (
+        "Type=notify", "WatchdogSec=", "Restart=always", "RestartPreventExitStatus=2",
+        "DynamicUser=yes", "ProtectSystem=strict", "NoNewPrivileges=yes", "PrivateTmp=yes",
+        "MemoryDenyWriteExecute=yes", "CapabilityBoundingSet=\n",
+        "SystemCallFilter=@system-service",
+    ):  # fmt: skip
+        assert directive in text, directive
+    assert exposure(root, "gesture-router.service") <= MAX_EXPOSURE
+    dropin = units / "gesture-router.service.d"
+    dropin.mkdir()
+    shutil.copy2(DEPLOY / "tls/gesture-router-tls.conf", dropin / "tls.conf")
+    result = verify_router()
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    tls = (DEPLOY / "tls/router.json5").read_text()
+    assert "/run/credentials/gesture-router.service/router-key.pem" in tls  # LoadCredential's
+    assert "enable_mtls: true" in tls and 'protocols: ["tls"]' in tls
