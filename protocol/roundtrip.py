@@ -170,17 +170,25 @@ def _publish(args: argparse.Namespace) -> int:
 
 
 def _echo(args: argparse.Namespace) -> int:
+    """Answer each BaseVelocity with a Gripper; stop after --count answers (0: never) or
+    --timeout, then print {"answered", "cpu_s"} (this process' CPU while answering)."""
     transport = transport_from_args(args)
+    answered = 0
 
     def answer(msg: Message) -> None:
+        nonlocal answered
         transport.publish(Gripper(opening=0.5, seq=msg.seq, stamp_us=msg.stamp_us))
+        answered += 1
 
     transport.subscribe(answer, (BaseVelocity,))
     print("READY", flush=True)
+    cpu0 = time.process_time()
     deadline = time.monotonic() + args.timeout
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not (args.count and answered >= args.count):
         transport.poll(0.05)
+    cpu_s = time.process_time() - cpu0
     transport.close()
+    print(json.dumps({"answered": answered, "cpu_s": cpu_s}), flush=True)
     return 0
 
 
@@ -190,7 +198,17 @@ def _ping(args: argparse.Namespace) -> int:
     transport.subscribe(lambda m: answers.__setitem__(m.seq, time.perf_counter_ns()), (Gripper,))
     rtts_us: list[float] = []
     lost = 0
-    for seq in range(1, args.rounds + 1):
+    warmup_deadline = time.monotonic() + 10.0  # routes (Zenoh) settle before timing starts
+    seq = 0
+    while args.warmup and time.monotonic() < warmup_deadline:
+        seq += 1
+        transport.publish(BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000))
+        transport.poll(0.1)
+        if len(answers) >= args.warmup:
+            break
+    first = seq + 1
+    cpu0 = time.process_time()
+    for seq in range(first, first + args.rounds):
         sent = time.perf_counter_ns()
         transport.publish(BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000))
         deadline = time.monotonic() + 0.5
@@ -201,14 +219,18 @@ def _ping(args: argparse.Namespace) -> int:
         else:
             lost += 1
         time.sleep(args.interval)
+    cpu_s = time.process_time() - cpu0
     rtts_us.sort()
+    p99 = rtts_us[int(0.99 * (len(rtts_us) - 1))] if rtts_us else None
     summary = {
         "transport": transport.name,
         "rounds": args.rounds,
         "lost": lost,
         "rtt_median_us": statistics.median(rtts_us) if rtts_us else None,
-        "rtt_p99_us": rtts_us[int(0.99 * (len(rtts_us) - 1))] if rtts_us else None,
+        "rtt_p99_us": p99,
         "one_way_median_us": statistics.median(rtts_us) / 2 if rtts_us else None,
+        "one_way_p99_us": p99 / 2 if p99 is not None else None,
+        "cpu_s": cpu_s,  # this process: one publish and one receive per round
         "rejects": dataclasses.asdict(transport.rejects),
     }
     transport.close()
@@ -226,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--count", type=int, default=0, help="receive: stop after N messages")
         p.add_argument("--timeout", type=float, default=10.0, help="receive/echo: give up after")
         p.add_argument("--interval", type=float, default=0.001, help="publish: s between sends")
+        p.add_argument("--warmup", type=int, default=0, help="ping: untimed answered rounds first")
     args = parser.parse_args(argv)
     return {"receive": _receive, "publish": _publish, "echo": _echo, "ping": _ping}[args.role](args)
 
