@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gesture-daemon",
         description=(
             "Gesture teleoperation edge daemon: camera -> MediaPipe hands/pose -> gesture MLP "
-            "-> teleop policy -> LCM or CAN. Without a subcommand it runs the service "
+            "-> teleop policy -> LCM, CAN or Zenoh. Without a subcommand it runs the service "
             "(same as `gesture-daemon run`)."
         ),
     )

@@ -30,8 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog="gesture-sim",
-        description="PyBullet endpoint: consumes teleop commands over LCM or CAN and emulates "
-        "the robot (speed/acceleration limits, watchdog, e-stop), publishing RobotState back. "
+        description="PyBullet endpoint: consumes teleop commands over LCM, CAN or Zenoh and "
+        "emulates the robot (speed/acceleration limits, watchdog, e-stop), publishing "
+        "RobotState and its camera view back. "
         "SIGUSR1 writes a snapshot PNG; SIGTERM/SIGINT exit cleanly.",
         epilog="Default scenes: "
         + ", ".join(f"{robot} -> {scene}" for robot, scene in DEFAULT_SCENE.items())

@@ -143,3 +143,41 @@ def test_check_config_validates_profile_gains(capsys) -> None:
     assert check_config(None, layer) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "policy.overrides.base.v_max" in err
+
+
+def test_zenoh_settings_from_file_env_and_flags(tmp_path: Path) -> None:
+    path = tmp_path / "d.toml"
+    path.write_text(
+        '[transport]\nname = "zenoh"\nrobot_name = "husky-1"\nzenoh_mode = "client"\n'
+        'zenoh_connect = ["tls/router.example:7447", "tls/backup.example:7447"]\n'
+    )
+    config = load_config(str(path), {}, {})
+    assert config.transport_options() == {
+        "robot_name": "husky-1",
+        "mode": "client",
+        "connect": ("tls/router.example:7447", "tls/backup.example:7447"),
+        "listen": (),
+        "config_file": None,
+    }
+    env = {"GESTURE_TELEOP_TRANSPORT_ZENOH_CONNECT": "tcp/10.0.0.2:7447, tcp/10.0.0.3:7447"}
+    config = load_config(str(path), {}, env)
+    assert config.transport.zenoh_connect == ("tcp/10.0.0.2:7447", "tcp/10.0.0.3:7447")
+    _, layer = flags("--transport", "zenoh", "--zenoh-connect", "tcp/a:1", "--robot-name", "r9")
+    config = load_config(None, layer, {})
+    assert config.transport_options()["connect"] == ("tcp/a:1",)
+    assert config.transport_options()["robot_name"] == "r9"
+
+
+@pytest.mark.parametrize(
+    ("environ", "key"),
+    [
+        ({"GESTURE_TELEOP_TRANSPORT_ZENOH_CONNECT": "10.0.0.2:7447"}, "transport.zenoh_connect"),
+        ({"GESTURE_TELEOP_TRANSPORT_ROBOT_NAME": "r/1"}, "transport.robot_name"),
+        ({"GESTURE_TELEOP_TRANSPORT_ZENOH_MODE": "router"}, "transport.zenoh_mode"),
+        ({"GESTURE_TELEOP_TRANSPORT_ZENOH_CONFIG": "/nonexistent.json5"}, "transport.zenoh_config"),
+    ],
+)
+def test_bad_zenoh_settings_name_the_key(environ: dict, key: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(None, {}, {"GESTURE_TELEOP_TRANSPORT_NAME": "zenoh", **environ})
+    assert info.value.key == key and "\n" not in str(info.value)
