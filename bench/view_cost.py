@@ -5,8 +5,9 @@ private network namespace (needs root).
     .venv/bin/python bench/view_cost.py [--robot husky_vx300] [--seconds 20]
 
 For each run: the endpoint tree's CPU as a fraction of one core over a steady window
-(after start-up), the view frames per second it published (an LCM view subscriber counts
-them) and the physics loop's overruns. Target: the view costs <= 10 % of one core.
+(after start-up), the view frames per second it published (an LCM view listener counts
+them; it also asks for them, without a listener nothing is rendered) and the physics
+loop's overruns. Target: the view costs <= 10 % of one core.
 """
 
 from __future__ import annotations
@@ -27,8 +28,10 @@ from gesture_teleop.protocol.transports import open_transport
 t = open_transport("lcm", url=sys.argv[1])
 n = [0]
 t.subscribe_view(lambda f: n.__setitem__(0, n[0] + 1))
-time.sleep(float(sys.argv[2])); print(n[0]); t.close()
+time.sleep(float(sys.argv[2])); n0 = n[0]; print("WINDOW", flush=True)
+time.sleep(float(sys.argv[3])); print(n[0] - n0, flush=True); t.close()
 """
+WARMUP_S = 8.0  # start-up (world, then the renderer once the viewer asks) is not the cost
 
 
 def tree_cpu_s(pid: int) -> float:
@@ -60,13 +63,16 @@ def run(ns: str, robot: str, seconds: float, view_args: list[str]) -> dict:
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     pid = real_pid(sim)
-    time.sleep(8.0)  # start-up (world, renderer child) is not the steady cost
     counter = subprocess.Popen(
-        [*wrap, sys.executable, "-c", COUNTER, URL, str(seconds)], stdout=subprocess.PIPE, text=True
+        [*wrap, sys.executable, "-c", COUNTER, URL, str(WARMUP_S), str(seconds)],
+        stdout=subprocess.PIPE,
+        text=True,
     )
+    assert counter.stdout.readline().strip() == "WINDOW"
     cpu0, t0 = tree_cpu_s(pid), time.monotonic()
-    frames = int(counter.communicate(timeout=seconds + 30)[0].strip() or 0)
+    frames = int(counter.stdout.readline().strip() or 0)
     cpu1, t1 = tree_cpu_s(pid), time.monotonic()
+    counter.wait(timeout=10)
     sim.terminate()
     log = sim.communicate(timeout=20)[1]
     overruns = next(

@@ -32,6 +32,12 @@ from gesture_teleop.protocol.errors import Malformed, RejectedMessage, StaleCoun
 from gesture_teleop.protocol.freshness import SessionFreshness
 
 VIEW_CHANNEL = "VIEW"  # LCM channel = prefix + this; Zenoh key = gt/<robot>/view
+# LCM has no subscriber discovery: a view listener says so on this channel once a second
+# (payload VIEW_REQUEST), and the robot renders only while it hears it (Zenoh: matching).
+VIEW_REQUEST_CHANNEL = "VIEW_REQUEST"
+VIEW_REQUEST = b"gesture-teleop view request"
+VIEW_REQUEST_PERIOD_S = 1.0
+VIEW_WATCH_TIMEOUT_S = 3.0
 MAX_VIEW_BYTES = 512 * 1024  # one JPEG frame; 320x240 at quality 70 is ~12 KB
 MAX_VIEW_SIDE = 4096
 FINGERPRINT = lt.view_frame_t._get_packed_fingerprint()

@@ -11,7 +11,9 @@ out, so a slow renderer lowers the rate instead of building up lag.
 
 Rate: at most ``rate_hz``, and at most ``cpu_budget`` of one core for rendering (the
 child's CPU time per frame sets the next due time), so the view cannot starve physics.
-Over Zenoh nothing is rendered while nobody subscribes to the view.
+Nothing is rendered, and the renderer is not even started, while nobody watches: Zenoh
+tells the publisher whether a subscriber matches, and LCM view listeners ask once a second
+on ``<prefix>VIEW_REQUEST`` (protocol/view.py).
 """
 
 from __future__ import annotations
@@ -115,17 +117,12 @@ class ViewStreamer:
     def __init__(self, config: ViewConfig, robot: str, scene: str, transport) -> None:
         self.config = config
         self.transport = transport
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(
-            target=_render_main,
-            args=(robot, scene, config, child),
-            name="gesture-sim-view",
-            daemon=True,
-        )
-        self._proc.start()
-        child.close()
+        self._robot, self._scene = robot, scene
+        self._proc = None  # started when someone first watches
+        self._conn = None
         self._busy = True  # until the renderer says it is ready
+        self._watched = False
+        self._next_watch_check = 0.0
         self._next_due = 0.0
         self._requested_at = 0.0
         self._stamp_us = 0
@@ -140,13 +137,33 @@ class ViewStreamer:
         if msg.stamp_us > 0:
             self._heartbeat = (msg.stamp_us, time.monotonic())
 
-    def _watched(self) -> bool:
-        return bool(getattr(self.transport, "view_watched", True))
+    def _start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(
+            target=_render_main,
+            args=(self._robot, self._scene, self.config, child),
+            name="gesture-sim-view",
+            daemon=True,
+        )
+        self._proc.start()
+        child.close()
+
+    def watched(self, now: float) -> bool:
+        """Someone subscribes (Zenoh matching, LCM view requests); checked 4 times a second."""
+        if now >= self._next_watch_check:
+            self._next_watch_check = now + 0.25
+            self._watched = bool(getattr(self.transport, "view_watched", True))
+        return self._watched
 
     def tick(self, client: int) -> None:
         if self.dead:
             return
         now = time.monotonic()
+        if self._proc is None:
+            if self.watched(now):
+                self._start()
+            return
         if self._busy:
             if not self._conn.poll():
                 if not self._proc.is_alive():
@@ -164,7 +181,7 @@ class ViewStreamer:
                 self._publish(jpeg)
             period = 1.0 / self.config.rate_hz
             self._next_due = self._requested_at + max(period, cpu_s / self.config.cpu_budget)
-        if now >= self._next_due and self._watched():
+        if now >= self._next_due and self.watched(now):
             self._requested_at = now
             self._stamp_us = wall_us()
             try:
@@ -197,6 +214,8 @@ class ViewStreamer:
         self.frames += 1
 
     def close(self) -> None:
+        if self._proc is None:
+            return
         with contextlib.suppress(OSError, BrokenPipeError):
             self._conn.send(None)
         self._proc.join(timeout=2.0)

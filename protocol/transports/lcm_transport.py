@@ -12,6 +12,7 @@ import os
 import re
 import select
 import threading
+import time
 
 import lcm
 from gesture_teleop.protocol.channels import DEFAULT_CHANNEL_PREFIX, channel_name
@@ -23,6 +24,10 @@ from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import LcmReceiver, Subscriptions
 from gesture_teleop.protocol.view import (
     VIEW_CHANNEL,
+    VIEW_REQUEST,
+    VIEW_REQUEST_CHANNEL,
+    VIEW_REQUEST_PERIOD_S,
+    VIEW_WATCH_TIMEOUT_S,
     ViewCallback,
     ViewFrame,
     ViewReceiver,
@@ -63,6 +68,8 @@ class LcmTransport(Transport):
         self._accepted = 0
         self._channels = {}
         self._view_channel = channel_prefix + VIEW_CHANNEL
+        self._view_request_channel = channel_prefix + VIEW_REQUEST_CHANNEL
+        self._view_requested = -float("inf")  # monotonic time of the last view request heard
         self._view_listener: _ViewListener | None = None
 
     @property
@@ -92,14 +99,25 @@ class LcmTransport(Transport):
     def _on_message(self, channel: str, data: bytes) -> None:
         if channel == self._view_channel:
             return  # the robot's view has its own listener (subscribe_view), never poll()
+        if channel == self._view_request_channel:
+            if data == VIEW_REQUEST:
+                self._view_requested = time.monotonic()
+            return
         self._accepted += self._receiver.handle(channel, data)
+
+    @property
+    def view_watched(self) -> bool:
+        """Whether a view listener asked for frames lately (heard while polling commands)."""
+        return time.monotonic() - self._view_requested < VIEW_WATCH_TIMEOUT_S
 
     def publish_view(self, frame: ViewFrame) -> None:
         self._lc.publish(self._view_channel, encode_view(frame, self.session))
 
     def subscribe_view(self, callback: ViewCallback) -> None:
         if self._view_listener is None:
-            self._view_listener = _ViewListener(self.url, self._view_channel)
+            self._view_listener = _ViewListener(
+                self.url, self._view_channel, self._view_request_channel
+            )
         self._view_listener.receiver.add(callback)
 
     def poll(self, timeout: float = 0.0) -> int:
@@ -134,10 +152,12 @@ class LcmTransport(Transport):
 
 class _ViewListener:
     """The view channel on its own LCM instance and thread, so a 12 KB frame is never
-    handled inside the command `poll()` and views arrive whether or not anyone polls."""
+    handled inside the command `poll()` and views arrive whether or not anyone polls. It
+    asks for frames once a second (the robot renders only while someone asks)."""
 
-    def __init__(self, url: str, channel: str) -> None:
+    def __init__(self, url: str, channel: str, request_channel: str) -> None:
         self.receiver = ViewReceiver()
+        self._request_channel = request_channel
         self._lc = lcm.LCM(url)
         self._subscription = self._lc.subscribe(re.escape(channel), self._on_message)
         self._closed = threading.Event()
@@ -149,7 +169,12 @@ class _ViewListener:
 
     def _run(self) -> None:
         fd = self._lc.fileno()
+        next_request = 0.0
         while not self._closed.is_set():
+            if time.monotonic() >= next_request:
+                with contextlib.suppress(OSError):
+                    self._lc.publish(self._request_channel, VIEW_REQUEST)
+                next_request = time.monotonic() + VIEW_REQUEST_PERIOD_S
             ready, _, _ = select.select([fd], [], [], 0.2)
             if ready and not self._closed.is_set():
                 with contextlib.suppress(OSError):

@@ -128,3 +128,28 @@ def test_lcm_view_beside_the_commands_costs_receivers_no_rejects(netns, tmp_path
     assert int(count[0]) >= 3 and count[1] == "320", count
     rejects = re.search(r"rejects (RejectCounters\(.*\))", stderr)
     assert rejects and re.findall(r"=(\d+)", rejects.group(1)) == ["0"] * 5, stderr
+
+
+def test_nothing_is_rendered_until_someone_watches(tmp_path) -> None:
+    from tests.support.zenoh_router import client, local_router
+
+    with local_router(tmp_path) as router:
+        robot_side = client(router, "r1")
+        config = EndpointConfig(robot="stretch", view=ViewConfig(rate_hz=10.0, cpu_budget=1.0))
+        endpoint = Endpoint(config, robot_side)
+        viewer = None
+        try:
+            for _ in range(240):  # one second of ticks, nobody subscribed to gt/r1/view
+                endpoint.tick()
+                time.sleep(endpoint.dt)
+            assert endpoint.view._proc is None and endpoint.view.frames == 0
+            viewer = client(router, "r1")
+            frames: list = []
+            viewer.subscribe_view(frames.append)
+            _wait_frames(endpoint, frames, 2)
+            assert endpoint.view._proc is not None and endpoint.view._proc.is_alive()
+        finally:
+            endpoint.close()
+            robot_side.close()
+            if viewer is not None:
+                viewer.close()
