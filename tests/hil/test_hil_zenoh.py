@@ -92,6 +92,11 @@ def test_drive_through_a_router_with_the_robot_view(zchain, long_drive_trace):
         if view["frames"] >= 2 and view["rtt_ms"] is not None:
             break
         time.sleep(0.5)
+
+    def far(records) -> bool:
+        return any(s["base_x"] > 0.35 for s in states_of(records))
+
+    zchain.wait_for(bus, far, 30, "the Husky 0.35 m out", watch=[daemon])
     daemon.signal(signal.SIGTERM)
     assert daemon.popen.wait(timeout=10) == 0, zchain.logs()
     records = read_jsonl(bus)
