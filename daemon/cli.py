@@ -14,7 +14,7 @@ import sys
 
 from gesture_teleop.common.version import version_line
 
-SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate", "protocol")
+SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate", "protocol", "robots")
 DEFAULT_SUBCOMMAND = "run"
 TOP_LEVEL_FLAGS = ("-h", "--help", "--version")
 
@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gesture-daemon",
         description=(
             "Gesture teleoperation edge daemon: camera -> MediaPipe hands/pose -> gesture MLP "
-            "-> teleop policy -> LCM or CAN. Without a subcommand it runs the service "
+            "-> teleop policy -> LCM, CAN or Zenoh. Without a subcommand it runs the service "
             "(same as `gesture-daemon run`)."
         ),
     )

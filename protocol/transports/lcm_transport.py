@@ -7,9 +7,12 @@ own socket, so the transport drops into select/epoll loops.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import select
+import threading
+import time
 
 import lcm
 from gesture_teleop.protocol.channels import DEFAULT_CHANNEL_PREFIX, channel_name
@@ -19,6 +22,17 @@ from gesture_teleop.protocol.messages import Message, RejectCounters
 from gesture_teleop.protocol.transports import DEFAULT_LCM_URL
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import LcmReceiver, Subscriptions
+from gesture_teleop.protocol.view import (
+    VIEW_CHANNEL,
+    VIEW_REQUEST,
+    VIEW_REQUEST_CHANNEL,
+    VIEW_REQUEST_PERIOD_S,
+    VIEW_WATCH_TIMEOUT_S,
+    ViewCallback,
+    ViewFrame,
+    ViewReceiver,
+    encode_view,
+)
 
 MAX_MESSAGES_PER_POLL = 10_000  # a flood cannot keep poll() from returning
 
@@ -29,6 +43,7 @@ def default_lcm_url() -> str:
 
 class LcmTransport(Transport):
     name = "lcm"
+    carries_view = True
 
     def __init__(
         self, url: str | None = None, channel_prefix: str = DEFAULT_CHANNEL_PREFIX
@@ -52,6 +67,10 @@ class LcmTransport(Transport):
         self._lcm_subscription = None
         self._accepted = 0
         self._channels = {}
+        self._view_channel = channel_prefix + VIEW_CHANNEL
+        self._view_request_channel = channel_prefix + VIEW_REQUEST_CHANNEL
+        self._view_requested = -float("inf")  # monotonic time of the last view request heard
+        self._view_listener: _ViewListener | None = None
 
     @property
     def session(self) -> int:
@@ -78,7 +97,28 @@ class LcmTransport(Transport):
             self._lcm_subscription = self._lc.subscribe(pattern, self._on_message)
 
     def _on_message(self, channel: str, data: bytes) -> None:
+        if channel == self._view_channel:
+            return  # the robot's view has its own listener (subscribe_view), never poll()
+        if channel == self._view_request_channel:
+            if data == VIEW_REQUEST:
+                self._view_requested = time.monotonic()
+            return
         self._accepted += self._receiver.handle(channel, data)
+
+    @property
+    def view_watched(self) -> bool:
+        """Whether a view listener asked for frames lately (heard while polling commands)."""
+        return time.monotonic() - self._view_requested < VIEW_WATCH_TIMEOUT_S
+
+    def publish_view(self, frame: ViewFrame) -> None:
+        self._lc.publish(self._view_channel, encode_view(frame, self.session))
+
+    def subscribe_view(self, callback: ViewCallback) -> None:
+        if self._view_listener is None:
+            self._view_listener = _ViewListener(
+                self.url, self._view_channel, self._view_request_channel
+            )
+        self._view_listener.receiver.add(callback)
 
     def poll(self, timeout: float = 0.0) -> int:
         self._accepted = 0
@@ -101,7 +141,46 @@ class LcmTransport(Transport):
     def close(self) -> None:
         if self._lc is None:
             return
+        if self._view_listener is not None:
+            self._view_listener.close()
+            self._view_listener = None
         if self._lcm_subscription is not None:
             self._lc.unsubscribe(self._lcm_subscription)
             self._lcm_subscription = None
         self._lc = None
+
+
+class _ViewListener:
+    """The view channel on its own LCM instance and thread, so a 12 KB frame is never
+    handled inside the command `poll()` and views arrive whether or not anyone polls. It
+    asks for frames once a second (the robot renders only while someone asks)."""
+
+    def __init__(self, url: str, channel: str, request_channel: str) -> None:
+        self.receiver = ViewReceiver()
+        self._request_channel = request_channel
+        self._lc = lcm.LCM(url)
+        self._subscription = self._lc.subscribe(re.escape(channel), self._on_message)
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lcm-view", daemon=True)
+        self._thread.start()
+
+    def _on_message(self, channel: str, data: bytes) -> None:
+        self.receiver.handle(data)
+
+    def _run(self) -> None:
+        fd = self._lc.fileno()
+        next_request = 0.0
+        while not self._closed.is_set():
+            if time.monotonic() >= next_request:
+                with contextlib.suppress(OSError):
+                    self._lc.publish(self._request_channel, VIEW_REQUEST)
+                next_request = time.monotonic() + VIEW_REQUEST_PERIOD_S
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            if ready and not self._closed.is_set():
+                with contextlib.suppress(OSError):
+                    self._lc.handle_timeout(0)
+
+    def close(self) -> None:
+        self._closed.set()
+        self._thread.join(timeout=1.0)
+        self._lc.unsubscribe(self._subscription)

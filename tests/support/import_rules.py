@@ -1,6 +1,7 @@
 """The import rules between the installed packages, checked on their source (AST scan).
 
-What runs on a board is `protocol`, `common`, `daemon` and `sim_endpoint`; training code
+What runs on a board is `protocol`, `common`, `daemon` and `sim_endpoint` (and `router` on
+a site or cloud host); training code
 (`gesture_teleop.training`) and dev tools are not. The rules:
 
 1. `protocol` imports nothing else of this project (it is the wire contract).
@@ -32,6 +33,7 @@ PROJECT = "gesture_teleop"
 RUNTIME = (
     "gesture_teleop.protocol",
     "gesture_teleop.common",
+    "gesture_teleop.router",
     "gesture_teleop.daemon",
     "gesture_teleop.sim_endpoint",
 )

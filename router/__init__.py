@@ -1,0 +1,1 @@
+"""`gesture-router`: the Zenoh router for remote teleoperation (see docs/ZENOH.md)."""
