@@ -3,6 +3,9 @@
 `gesture-daemon [run options]` (no subcommand) runs the service; the other
 subcommands live in daemon/commands/<name>.py, each with `HELP`,
 `add_arguments(parser)` and `run(args) -> int`.
+
+A :class:`~gesture_teleop.daemon.errors.UsageError` (a ConfigError included) that escapes
+a subcommand is one line on stderr and exit status 2 (daemon/errors.py).
 """
 
 from __future__ import annotations
@@ -11,12 +14,14 @@ import argparse
 import importlib
 import sys
 
+from gesture_teleop.daemon.errors import OneLineParser, UsageError, report
+
 SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate")
 DEFAULT_SUBCOMMAND = "run"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gesture-daemon",
         description=(
             "Gesture teleoperation edge daemon: camera -> MediaPipe hands/pose -> gesture MLP "
@@ -38,7 +43,10 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
         argv.insert(0, DEFAULT_SUBCOMMAND)
     args = build_parser().parse_args(argv)
-    return int(args.handler(args) or 0)
+    try:
+        return int(args.handler(args) or 0)
+    except UsageError as exc:
+        return report(exc)
 
 
 if __name__ == "__main__":

@@ -25,22 +25,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
+from gesture_teleop.daemon.errors import UsageError
+
 DEFAULT_CONFIG_PATH = Path("/etc/gesture-teleop/daemon.toml")
 ENV_PREFIX = "GESTURE_TELEOP_"
 CONFIG_ENV = "GESTURE_TELEOP_CONFIG"
 TRANSPORTS = ("lcm", "can", "inproc")
 LOG_LEVELS = ("debug", "info", "warning", "error")
+#: The longest a frozen source may keep the last command going (loop.frame_timeout_s).
+MAX_FRAME_TIMEOUT_S = 1.0
+#: A config file larger than this is not a config file.
+MAX_CONFIG_BYTES = 1 << 20
 
 
-class ConfigError(ValueError):
+class ConfigError(UsageError):
     """A bad setting. ``key`` is ``section.name``; ``origin`` says where the value came from."""
 
     def __init__(self, key: str, message: str, origin: str = "") -> None:
+        super().__init__(key, message)
         self.key = key
         self.origin = origin
-        self.message = message
         where = f" (from {origin})" if origin else ""
-        super().__init__(f"config error: {key}{where}: {message}")
+        self.args = (f"config error: {key}{where}: {message}",)
 
 
 def _require(ok: bool, key: str, message: str) -> None:
@@ -61,7 +67,18 @@ class TransportConfig:
     channel_prefix: str = ""  # empty: the protocol's default prefix
 
     def __post_init__(self) -> None:
+        from gesture_teleop.protocol.transports.checks import check_can_interface, check_lcm_url
+
         _require(self.name in TRANSPORTS, "transport.name", f"must be one of {TRANSPORTS}")
+        checks = [("transport.lcm_url", check_lcm_url, self.lcm_url)] if self.lcm_url else []
+        if self.name == "can":  # python-can is imported only for a CAN config
+            checks.append(("transport.can_interface", check_can_interface, self.can_interface))
+            _require(bool(self.can_channel), "transport.can_channel", "must not be empty")
+        for key, check, value in checks:
+            try:
+                check(value)
+            except ValueError as exc:
+                raise ConfigError(key, str(exc)) from None
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,6 +165,12 @@ class LoopConfig:
         _positive(self.heartbeat_rate_hz, "loop.heartbeat_rate_hz")
         _require(self.heartbeat_rate_hz <= 100, "loop.heartbeat_rate_hz", "must be <= 100")
         _positive(self.frame_timeout_s, "loop.frame_timeout_s")
+        _require(
+            self.frame_timeout_s <= MAX_FRAME_TIMEOUT_S,
+            "loop.frame_timeout_s",
+            f"must be <= {MAX_FRAME_TIMEOUT_S} s (a frozen camera keeps the last command "
+            f"going this long), got {self.frame_timeout_s}",
+        )
         _require(1 <= self.stop_repeats <= 100, "loop.stop_repeats", "must be in 1..100")
 
 
@@ -157,10 +180,21 @@ class PreviewConfig:
     bind: str = "127.0.0.1"
     jpeg_quality: int = 70
     max_fps: float = 15.0
+    # Host header names accepted besides the bind address and localhost/127.0.0.1/[::1]
+    # (DNS rebinding guard), e.g. ["robot-edge.local"] for a preview bound to 0.0.0.0.
+    allowed_hosts: tuple[str, ...] = ()
+    max_clients: int = 8  # concurrent connections (streams included); more are refused
+    client_timeout_s: float = 10.0  # an idle or stuck client socket is closed after this
 
     def __post_init__(self) -> None:
         _require(0 <= self.port <= 65535, "preview.port", "must be in 0..65535")
         _require(bool(self.bind), "preview.bind", "must not be empty")
+        for name in self.allowed_hosts:
+            ok = bool(name) and name.isprintable() and not any(c in name for c in " /@?#")
+            _require(ok, "preview.allowed_hosts", f"not a host name: {name!r}")
+        _require(1 <= self.max_clients <= 64, "preview.max_clients", "must be in 1..64")
+        _positive(self.client_timeout_s, "preview.client_timeout_s")
+        _require(self.client_timeout_s <= 60, "preview.client_timeout_s", "must be <= 60 s")
         _require(10 <= self.jpeg_quality <= 100, "preview.jpeg_quality", "must be in 10..100")
         _positive(self.max_fps, "preview.max_fps")
 
@@ -240,8 +274,13 @@ def _coerce(raw: Any, kind: Any, key: str, origin: str) -> Any:
             if not isinstance(raw, str):
                 raise ValueError
             return raw
-    except (TypeError, ValueError):
-        name = getattr(kind, "__name__", str(kind))
+        if kind == tuple[str, ...]:  # a TOML array, or a comma-separated env/flag value
+            items = raw.split(",") if isinstance(raw, str) else raw
+            if not isinstance(items, list | tuple) or not all(isinstance(i, str) for i in items):
+                raise ValueError
+            return tuple(i.strip() for i in items if i.strip())
+    except (TypeError, ValueError, OverflowError):
+        name = "a list of strings" if kind == tuple[str, ...] else getattr(kind, "__name__", kind)
         raise ConfigError(key, f"expected {name}, got {raw!r}", origin) from None
     if isinstance(raw, Mapping):  # policy.overrides
         return dict(raw)
@@ -275,15 +314,25 @@ def build_config(*layers: Layer, path: str = "") -> DaemonConfig:
 
 
 def file_layer(path: Path) -> Layer:
+    """The TOML file as a layer. Whatever is wrong with the file (missing, unreadable, not
+    UTF-8, not TOML, nested too deep) is a ConfigError, never a crash: SIGHUP relies on it."""
     origin = str(path)
     try:
-        data = tomllib.loads(path.read_text())
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_CONFIG_BYTES + 1)
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise ConfigError("config", f"{path}: larger than {MAX_CONFIG_BYTES} bytes")
+        data = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise ConfigError("config", f"file not found: {path}") from None
     except OSError as exc:
-        raise ConfigError("config", f"cannot read {path}: {exc.strerror}") from None
+        raise ConfigError("config", f"cannot read {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError("config", f"{path}: not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("config", f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError("config", f"{path}: invalid TOML: nested too deeply") from None
     layer: Layer = {}
     for section, table in data.items():
         if section not in SECTIONS:
@@ -315,9 +364,12 @@ def env_layer(environ: Mapping[str, str]) -> Layer:
 
 def parse_inline_table(text: str, key: str, origin: str) -> dict[str, Any]:
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except (tomllib.TOMLDecodeError, KeyError):
-        raise ConfigError(key, f"expected an inline TOML table, got {text!r}", origin) from None
+        value = tomllib.loads(f"v = {text}")["v"]
+    except (tomllib.TOMLDecodeError, KeyError, RecursionError):
+        value = None
+    if not isinstance(value, dict):
+        raise ConfigError(key, f"expected an inline TOML table, got {text!r}", origin)
+    return value
 
 
 def parse_override(assignment: str) -> dict[str, Any]:
@@ -330,7 +382,7 @@ def parse_override(assignment: str) -> dict[str, Any]:
         raise ConfigError("policy.overrides", "expected KEY=VALUE", origin)
     try:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         value = text.strip()  # a bare word is a string
     result: dict[str, Any] = {}
     node = result

@@ -17,6 +17,11 @@ latency) unless the previous new set went out less than 0.8 periods ago; with no
 the last commands are repeated while they are younger than ``frame_timeout_s``, and after
 that the policy's stop (zero velocity, valid; targets held) is sent and the daemon
 reports DEGRADED. A Heartbeat goes out at ``heartbeat_rate_hz``.
+
+Fail safe: ``run()`` is the daemon's top-level guard. Whatever ends the loop (the end of a
+source, a stop signal, an exception anywhere in it, a fatal signal raised as
+:class:`~gesture_teleop.daemon.signals.FatalSignal`), the policy's stop goes out
+``stop_repeats`` times with a STOPPING heartbeat and ``STOPPING=1`` before it returns.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from gesture_teleop.daemon.config import LoopConfig
+from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.feeds import Feed, wall_us
 from gesture_teleop.daemon.perception.types import Frame, Observation
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
@@ -36,6 +42,7 @@ from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.stats import LoopStats
 from gesture_teleop.daemon.worker import Done, PerceptionWorker
 from gesture_teleop.protocol.messages import (
+    BaseVelocity,
     DaemonState,
     EStopReason,
     Heartbeat,
@@ -336,7 +343,17 @@ class TeleopLoop:
     # -- the loop -------------------------------------------------------------------------
 
     def run(self) -> int:
-        """Run until a signal or the end of a finite source; always ends with a stop."""
+        """Run until a signal or the end of a finite source; always ends with a stop.
+
+        0 after an orderly end; 1 after an exception (the stop was sent, one line says
+        why). A BaseException that is not an Exception (a fatal signal, SystemExit) is
+        raised again after the stop."""
+        try:
+            return self._run()
+        except BaseException as exc:
+            return self.fail_safe(exc)
+
+    def _run(self) -> int:
         self._started = now = self.clock()
         last_publish = -math.inf
         next_heartbeat = now
@@ -420,17 +437,8 @@ class TeleopLoop:
 
     def shutdown(self) -> int:
         """Stop (zero velocity, valid; targets held), a final heartbeat, then return 0."""
-        now = self.clock()
         reason = "signal" if self.flags.stop_requested else "end of source"
-        self.state = DaemonState.STOPPING
-        self.notifier.stopping(f"stopping ({reason})")
-        stop = self.policy.stop(self.policy_time(now))
-        self.mode = stop.mode.mode
-        for _ in range(self.settings.stop_repeats):
-            self._send(stop, wall_us())
-        self._heartbeat(now)
-        if self.worker is not None:
-            self.worker.close(timeout=0.5)  # a frame in flight finishes; nothing is sent
+        self._stop_on_the_wire(reason)
         log.info(
             "stopped (%s): %d frames, %d command sets, %d dropped, %d errors",
             reason,
@@ -439,7 +447,50 @@ class TeleopLoop:
             self.feed.dropped,
             self.errors + self.feed.errors + self.publisher.errors,
         )
-        return 0
+        return EXIT_OK
+
+    def fail_safe(self, error: BaseException) -> int:
+        """The guard's path: the stop and STOPPING go out first, then one line says what
+        happened (the traceback only at debug level). Never raises anything but ``error``."""
+        what = f"{type(error).__name__}: {error}".rstrip(": ")
+        try:
+            self._stop_on_the_wire(f"error: {what}" if isinstance(error, Exception) else what)
+        except BaseException:  # the stop itself failed: the endpoint's watchdog is left
+            log.debug("the fail-safe stop failed", exc_info=True)
+        if not isinstance(error, Exception):
+            log.error("stopped the robot: %s", what)
+            raise error
+        log.error("internal error, stopped the robot and exiting: %s", what)
+        log.debug("the error", exc_info=error)
+        return EXIT_FAILURE
+
+    def _stop_on_the_wire(self, reason: str) -> None:
+        """STOPPING=1, the policy's stop ``stop_repeats`` times, a STOPPING heartbeat. If the
+        policy cannot give its stop, a zero base velocity (valid) goes out instead: arm and
+        hand targets are then not sent at all, so the robot holds them."""
+        now = self.clock()
+        self.state = DaemonState.STOPPING
+        try:
+            self.notifier.stopping(f"stopping ({reason})")
+        except Exception:
+            log.debug("STOPPING=1 failed", exc_info=True)
+        try:
+            stop = self.policy.stop(self.policy_time(now))
+            self.mode = stop.mode.mode
+        except Exception:
+            log.warning("the policy has no stop; sending zero base velocity", exc_info=True)
+            stop = None
+        for _ in range(self.settings.stop_repeats):
+            if stop is not None:
+                self._send(stop, wall_us())
+            else:
+                self.publisher.publish(BaseVelocity(0.0, 0.0, valid=True), wall_us())
+        try:
+            self._heartbeat(now)
+        except Exception:
+            log.debug("the STOPPING heartbeat failed", exc_info=True)
+        if self.worker is not None:
+            self.worker.close(timeout=0.5)  # a frame in flight finishes; nothing is sent
 
     def engage_estop(self, reason: EStopReason = EStopReason.SIGNAL) -> None:
         """Latch the policy's e-stop and send it now; until the next frame the e-stop set

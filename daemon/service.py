@@ -8,13 +8,23 @@ opened, so a bad config exits 2 without sending anything.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import logging
 import os
-import sys
+import socket
+import zipfile
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
-from gesture_teleop.daemon.config import ConfigError, DaemonConfig, Layer, load_config
+from gesture_teleop.daemon.config import (
+    MAX_FRAME_TIMEOUT_S,
+    ConfigError,
+    DaemonConfig,
+    Layer,
+    load_config,
+)
+from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_OK, report
 from gesture_teleop.daemon.feeds import (
     FastFeed,
     Feed,
@@ -27,9 +37,9 @@ from gesture_teleop.daemon.logsetup import set_level, setup_logging
 from gesture_teleop.daemon.loop import TeleopLoop
 from gesture_teleop.daemon.policy.base import TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
-from gesture_teleop.daemon.signals import SignalFlags
+from gesture_teleop.daemon.signals import FatalSignal, SignalFlags
 from gesture_teleop.daemon.systemd import Notifier
-from gesture_teleop.protocol.messages import ProfileId
+from gesture_teleop.protocol.messages import BaseVelocity, ProfileId
 
 log = logging.getLogger("gesture_teleop.daemon")
 
@@ -99,16 +109,48 @@ def build_feed(config: DaemonConfig) -> Feed:
     return PacedFeed(source, retryable, speed=config.source.replay_speed)
 
 
+def check_model_files(config: DaemonConfig) -> None:
+    """Model files given by path must be .task bundles of the right kind (a zip listing,
+    cheap): a ConfigError naming the key otherwise. The cache is checked when it loads."""
+    from gesture_teleop.daemon.perception.models import (
+        HAND_BUNDLE_MEMBERS,
+        POSE_BUNDLE_MEMBERS,
+        ModelError,
+        check_task_file,
+    )
+
+    p = config.perception
+    for key, path, members in (
+        ("perception.hand_model", p.hand_model, HAND_BUNDLE_MEMBERS),
+        ("perception.pose_model", p.pose_model, POSE_BUNDLE_MEMBERS),
+    ):
+        if not path:
+            continue
+        try:
+            check_task_file(Path(path), members)
+            bad = [m for m in members if not _is_tflite(Path(path), m)]
+        except (ModelError, OSError, zipfile.BadZipFile) as exc:
+            raise ConfigError(key, str(exc)) from None
+        if bad:
+            raise ConfigError(key, f"{path}: {', '.join(bad)} is not a TFLite model (corrupt?)")
+
+
+def _is_tflite(bundle: Path, member: str) -> bool:
+    """A TFLite flatbuffer carries the file identifier ``TFL3`` at bytes 4..8."""
+    with zipfile.ZipFile(bundle) as archive, archive.open(member) as model:
+        return model.read(8)[4:8] == b"TFL3"
+
+
 def check_config(config_path: str | None, flags: Layer) -> int:
     """`--check-config`: everything `run` validates before it opens the transport."""
     try:
         config = load_config(config_path, flags)
         build_policy_checked(config)
+        check_model_files(config)
     except ConfigError as exc:
-        print(f"gesture-daemon: {exc}", file=sys.stderr)
-        return 2
+        return report(exc)
     print(f"config ok: {config.path or '(defaults, no file)'}, profile {config.policy.profile}")
-    return 0
+    return EXIT_OK
 
 
 def run_service(
@@ -116,21 +158,103 @@ def run_service(
     flags: Layer,
     environ: Mapping[str, str] | None = None,
 ) -> int:
+    """Exit statuses: 0 after an orderly stop, 2 for a configuration or usage error (one
+    line, nothing sent), 1 for anything else (one line; a stop was sent if the transport
+    was open). A fatal signal ends the process with that signal, after the stop."""
     environ = os.environ if environ is None else environ
     try:
         config = load_config(config_path, flags, environ)
     except ConfigError as exc:
-        print(f"gesture-daemon: {exc}", file=sys.stderr)
-        return 2
+        return report(exc)
     setup_logging(config.service.log_level, environ)
     signal_flags = SignalFlags().install()  # early: a SIGTERM during start-up still stops cleanly
+    fatal: FatalSignal | None = None
     try:
         return _run(config, config_path, flags, environ, signal_flags)
     except ConfigError as exc:
-        print(f"gesture-daemon: {exc}", file=sys.stderr)
-        return 2
+        return report(exc)
+    except StartupError as exc:
+        return report(exc, status=EXIT_FAILURE)
+    except FatalSignal as exc:
+        fatal = exc
+        return EXIT_FAILURE
+    except Exception as exc:  # before the transport opened: nothing was sent
+        log.debug("start-up failed", exc_info=True)
+        return report(f"start-up failed: {type(exc).__name__}: {exc}", status=EXIT_FAILURE)
     finally:
         signal_flags.restore()
+        if fatal is not None:
+            fatal.reraise()
+
+
+class StartupError(RuntimeError):
+    """The environment is not ready (a transport that cannot open, a model cache that
+    cannot load): one line, exit 1, so systemd retries."""
+
+
+def effective_frame_timeout(configured: float, fps: float) -> float:
+    """At least 2.5 frame intervals of the source (a 10 fps camera must not flap into stop
+    between frames), at most MAX_FRAME_TIMEOUT_S whatever the source."""
+    return min(max(configured, 2.5 / fps), MAX_FRAME_TIMEOUT_S)
+
+
+def build_perception_checked(config: DaemonConfig, policy: TeleopPolicy, feed: Feed) -> Any:
+    """The perception stage; a model that will not load is a ConfigError naming the key
+    when the user gave its path, a StartupError (the cache) otherwise."""
+    from gesture_teleop.daemon.perception.models import ModelError
+    from gesture_teleop.daemon.pipeline import build_perception
+
+    check_model_files(config)
+    p = config.perception
+    try:
+        return build_perception(
+            config,
+            needs_pose=policy.needs_pose,
+            needs_trackers=getattr(feed, "kind", "frames") == "frames",
+        )
+    except ModelError as exc:
+        raise StartupError(str(exc)) from None
+    except (ValueError, RuntimeError, OSError) as exc:  # MediaPipe: not a valid model
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        if p.hand_model or p.pose_model:
+            keys = [k for k, v in (("hand_model", p.hand_model), ("pose_model", p.pose_model)) if v]
+            key = "perception." + "/".join(keys)
+            raise ConfigError(key, f"cannot load the model: {message}") from None
+        raise StartupError(
+            f"cannot load the cached models ({message}); run `gesture-daemon models fetch`"
+        ) from None
+
+
+def open_preview(config: DaemonConfig, policy: TeleopPolicy) -> Any:
+    """The preview server, bound before the transport opens: a bad address or a port in
+    use is a ConfigError (exit 2, nothing sent)."""
+    from gesture_teleop.daemon.preview.overlay import menu_buttons
+    from gesture_teleop.daemon.preview.server import PreviewServer
+
+    try:
+        return PreviewServer(
+            config.preview, profile_name=config.policy.profile, buttons=menu_buttons(policy)
+        )
+    except OSError as exc:
+        in_use = exc.errno in (errno.EADDRINUSE, errno.EACCES)
+        key = "preview.port" if in_use and not isinstance(exc, socket.gaierror) else "preview.bind"
+        address = f"{config.preview.bind}:{config.preview.port}"
+        reason = exc.strerror or str(exc)
+        raise ConfigError(key, f"cannot serve the preview on {address}: {reason}") from None
+
+
+def open_transport_checked(config: DaemonConfig) -> Any:
+    """The transport, or a StartupError naming the settings (exit 1: a CAN link that is
+    not up yet or a missing multicast route may be there on systemd's next try)."""
+    from gesture_teleop.protocol.transports import open_transport
+
+    t = config.transport
+    try:
+        return open_transport(t.name, **config.transport_options())
+    except Exception as exc:
+        keys = {"can": "can_interface/can_channel", "lcm": "lcm_url"}.get(t.name, "name")
+        message = " ".join(str(exc).split())
+        raise StartupError(f"transport.{keys}: {message}") from None
 
 
 def _run(
@@ -140,67 +264,57 @@ def _run(
     environ: Mapping[str, str],
     signal_flags: SignalFlags,
 ) -> int:
-    from gesture_teleop.daemon.perception.models import ModelError
-    from gesture_teleop.daemon.pipeline import build_perception
-    from gesture_teleop.protocol.transports import open_transport
-
     policy = build_policy_checked(config)
     feed = build_feed(config)
     notifier = Notifier(environ)
-    log.info("config: %s", config.path or "(defaults, no file)")
     closers: list[Callable[[], None]] = [feed.close]
     try:
-        try:
-            perceive = build_perception(
-                config,
-                needs_pose=policy.needs_pose,
-                needs_trackers=getattr(feed, "kind", "frames") == "frames",
-            )
-        except ModelError as exc:
-            print(f"gesture-daemon: {exc}", file=sys.stderr)
-            return 1
+        perceive = build_perception_checked(config, policy, feed)
         closers.append(perceive.close)
-        frame_timeout = config.loop.frame_timeout_s
         fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
-        settings = dataclasses.replace(config.loop, frame_timeout_s=max(frame_timeout, 2.5 / fps))
+        frame_timeout = effective_frame_timeout(config.loop.frame_timeout_s, fps)
+        settings = dataclasses.replace(config.loop, frame_timeout_s=frame_timeout)
+        preview = None
+        if config.preview.port:
+            preview = open_preview(config, policy)
+            closers.append(preview.close)
 
         if signal_flags.stop_requested:  # signalled while the models loaded: nothing was sent
             log.info("stopped during start-up")
-            return 0
-        # Nothing has been sent until here.
-        transport = open_transport(config.transport.name, **config.transport_options())
+            return EXIT_OK
+        # Nothing has been sent until here. From here on every way out sends a stop: the
+        # loop's guard (TeleopLoop.run), or emergency_stop if the loop never started.
+        log.info("config: %s", config.path or "(defaults, no file)")
+        transport = open_transport_checked(config)
         closers.append(transport.close)
-        preview = None
-        if config.preview.port:
-            from gesture_teleop.daemon.preview.overlay import menu_buttons
-            from gesture_teleop.daemon.preview.server import PreviewServer
-
-            preview = PreviewServer(
-                config.preview, profile_name=config.policy.profile, buttons=menu_buttons(policy)
-            ).start()
-            closers.append(preview.close)
-            log.info("preview on http://%s:%d/", config.preview.bind, preview.port)
-
-        stall = environ.get(STALL_ENV)
-        loop = TeleopLoop(
-            feed,
-            perceive,
-            policy,
-            Publisher(transport),
-            settings,
-            profile=profile_id(policy),
-            profile_name=config.policy.profile,
-            status_interval_s=config.service.status_interval_s,
-            notifier=notifier,
-            flags=signal_flags,
-            preview=preview,
-            on_reload=Reloader(config, config_path, flags, environ, notifier),
-            stall_after_s=float(stall) if stall else None,
-            ready_timeout_s=config.service.ready_timeout_s,
-            # live and paced sources keep the command rate while a slow frame is tracked;
-            # an as-fast-as-possible replay stays strictly one command set per frame
-            threaded_perception=not settings.as_fast_as_possible,
-        )
+        publisher = Publisher(transport)
+        try:
+            if preview is not None:
+                preview.start()
+                log.info("preview on http://%s:%d/", config.preview.bind, preview.port)
+            stall = environ.get(STALL_ENV)
+            loop = TeleopLoop(
+                feed,
+                perceive,
+                policy,
+                publisher,
+                settings,
+                profile=profile_id(policy),
+                profile_name=config.policy.profile,
+                status_interval_s=config.service.status_interval_s,
+                notifier=notifier,
+                flags=signal_flags,
+                preview=preview,
+                on_reload=Reloader(config, config_path, flags, environ, notifier, fps),
+                stall_after_s=float(stall) if stall else None,
+                ready_timeout_s=config.service.ready_timeout_s,
+                # live and paced sources keep the command rate while a slow frame is
+                # tracked; an as-fast-as-possible replay stays strictly one set per frame
+                threaded_perception=not settings.as_fast_as_possible,
+            )
+        except BaseException:
+            emergency_stop(publisher, policy, config.loop.stop_repeats, notifier)
+            raise
         log.info(
             "running: source=%s profile=%s transport=%s rate=%.0f Hz",
             config.source.spec,
@@ -217,11 +331,28 @@ def _run(
                 log.debug("close failed", exc_info=True)
 
 
+def emergency_stop(publisher: Publisher, policy: TeleopPolicy, repeats: int, notifier) -> None:
+    """A stop on an open transport before the loop took over (its guard does the same)."""
+    log.error("start-up failed after the transport opened: sending a stop")
+    notifier.stopping("stopping (start-up failed)")
+    try:
+        stop = policy.stop(0.0)
+    except Exception:
+        stop = None
+    for _ in range(repeats):
+        if stop is not None:
+            publisher.publish_commands(stop, wall_us())
+        else:
+            publisher.publish(BaseVelocity(0.0, 0.0, valid=True), wall_us())
+
+
 class Reloader:
     """SIGHUP: re-read file + environment (+ the original flags). A valid new config
     replaces the loop settings and, if the profile or its gains changed, the policy (after
     a stop from the old one). A bad one is refused and the old config kept, with the reason
-    logged. Transport, source, perception and preview changes need a restart."""
+    logged. Transport, source, perception and preview changes need a restart. Nothing a
+    reload reads (a file that is not UTF-8 or not TOML, bad values, a profile that fails)
+    can stop the daemon: every error is one logged line and the old config stays."""
 
     RESTART_SECTIONS = ("transport", "source", "perception", "preview")
 
@@ -232,8 +363,10 @@ class Reloader:
         flags: Layer,
         environ: Mapping[str, str],
         notifier: Notifier,
+        source_fps: float = 30.0,
     ) -> None:
         self.config = config
+        self._source_fps = source_fps
         self._path = config_path
         self._flags = flags
         self._environ = environ
@@ -250,6 +383,11 @@ class Reloader:
             log.error("SIGHUP: keeping the old config: %s", exc)
             self._notifier.reloaded()
             return
+        except Exception as exc:  # anything else a file can provoke
+            log.error("SIGHUP: keeping the old config: %s: %s", type(exc).__name__, exc)
+            log.debug("SIGHUP failed", exc_info=True)
+            self._notifier.reloaded()
+            return
         pending = [s for s in self.RESTART_SECTIONS if getattr(new, s) != getattr(self.config, s)]
         if pending:
             log.warning("SIGHUP: changes to [%s] take effect on restart", ", ".join(pending))
@@ -260,7 +398,7 @@ class Reloader:
             loop.policy = policy
             loop.profile = profile_id(policy)
             loop.profile_name = new.policy.profile
-        timeout = max(new.loop.frame_timeout_s, loop.settings.frame_timeout_s)
+        timeout = effective_frame_timeout(new.loop.frame_timeout_s, self._source_fps)
         loop.settings = dataclasses.replace(new.loop, frame_timeout_s=timeout)
         loop.status_interval_s = new.service.status_interval_s
         set_level(new.service.log_level)

@@ -5,7 +5,8 @@ watchdog, e-stop) and publishes RobotState back at a fixed rate.
 
 Snapshots: besides --snapshot-every, send the process SIGUSR1 (`kill -USR1 PID`)
 to write one PNG of the scene's fixed camera into --snapshot-dir at the next
-tick. SIGTERM / SIGINT stop it cleanly (exit status 0).
+tick. SIGTERM / SIGINT stop it cleanly (exit status 0). A bad flag is one line naming it
+and exit status 2; a transport that cannot open is one line and exit status 1.
 """
 
 from __future__ import annotations
@@ -18,17 +19,26 @@ import signal
 import sys
 from pathlib import Path
 
+from gesture_teleop.daemon.errors import EXIT_FAILURE, OneLineParser, report
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
 
 log = logging.getLogger("gesture-sim")
+PROG = "gesture-sim"
+# EndpointConfig field -> the flag that sets it (for one-line errors naming the flag)
+CONFIG_FLAGS = {
+    "watchdog_ms": "--watchdog-ms",
+    "state rate": "--state-rate",
+    "snapshot_every_s": "--snapshot-every",
+    "duration_s": "--duration",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
     from gesture_teleop.protocol.transports import add_transport_arguments
 
-    parser = argparse.ArgumentParser(
-        prog="gesture-sim",
+    parser = OneLineParser(
+        prog=PROG,
         description="PyBullet endpoint: consumes teleop commands over LCM or CAN and emulates "
         "the robot (speed/acceleration limits, watchdog, e-stop), publishing RobotState back. "
         "SIGUSR1 writes a snapshot PNG; SIGTERM/SIGINT exit cleanly.",
@@ -109,7 +119,6 @@ def main(argv: list[str] | None = None) -> int:
     from gesture_teleop.daemon.systemd import Notifier
     from gesture_teleop.protocol.transports import transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig
-    from gesture_teleop.sim_endpoint.endpoint import Endpoint
 
     if args.gui and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--gui needs a display (DISPLAY is not set)")
@@ -128,12 +137,15 @@ def main(argv: list[str] | None = None) -> int:
             duration_s=args.duration,
         )
     except ValueError as exc:
-        parser.error(str(exc))
+        flag = next((f for name, f in CONFIG_FLAGS.items() if str(exc).startswith(name)), "")
+        parser.error(f"argument {flag}: {exc}" if flag else str(exc))
+    check_transport_flags(parser, args)
+    from gesture_teleop.sim_endpoint.endpoint import Endpoint  # PyBullet: after the checks
+
     try:
         transport = transport_from_args(args)
     except Exception as exc:
-        log.error("cannot open the %s transport: %s", args.transport, exc)
-        return 2
+        return report(f"--transport {args.transport}: {exc}", PROG, EXIT_FAILURE)
     endpoint = None
     notifier = Notifier()
     try:
@@ -174,6 +186,22 @@ def main(argv: list[str] | None = None) -> int:
         if args.pidfile:
             with contextlib.suppress(OSError):
                 args.pidfile.unlink()
+
+
+def check_transport_flags(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """A bad --lcm-url or an unknown --can-interface is a usage error (exit 2)."""
+    from gesture_teleop.protocol.transports.checks import check_can_interface, check_lcm_url
+
+    checks = []
+    if args.transport == "lcm" and args.lcm_url:
+        checks.append(("--lcm-url", check_lcm_url, args.lcm_url))
+    if args.transport == "can":
+        checks.append(("--can-interface", check_can_interface, args.can_interface))
+    for flag, check, value in checks:
+        try:
+            check(value)
+        except ValueError as exc:
+            parser.error(f"argument {flag}: {exc}")
 
 
 if __name__ == "__main__":

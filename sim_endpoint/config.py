@@ -7,9 +7,12 @@ from pathlib import Path
 
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
-from gesture_teleop.sim_endpoint.world import PHYSICS_HZ
 
+PHYSICS_HZ = 240  # the world's default step rate (sim_endpoint/world.py)
 WATCHDOG_FEEDS = ("auto", "base", "any")
+#: The longest the robot may act on its last command with none arriving (a larger value,
+#: 1e9 say, would turn the watchdog off).
+MAX_WATCHDOG_MS = 1000.0
 WATCHDOG_STOPS = ("brake", "ramp")
 
 
@@ -42,8 +45,10 @@ class EndpointConfig:
             raise ValueError(f"physics_hz must be >= 60, got {self.physics_hz}")
         if not 0 < self.state_rate_hz <= self.physics_hz:
             raise ValueError(f"state rate must be in (0, {self.physics_hz}] Hz")
-        if not self.watchdog_ms > 0:
-            raise ValueError(f"watchdog_ms must be > 0, got {self.watchdog_ms}")
+        if not 0 < self.watchdog_ms <= MAX_WATCHDOG_MS:
+            raise ValueError(
+                f"watchdog_ms must be in (0, {MAX_WATCHDOG_MS:g}] ms, got {self.watchdog_ms:g}"
+            )
         if self.watchdog_feed not in WATCHDOG_FEEDS:
             raise ValueError(f"watchdog_feed must be one of {WATCHDOG_FEEDS}")
         if self.watchdog_stop not in WATCHDOG_STOPS:

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pybullet as p
+from gesture_teleop.sim_endpoint.config import PHYSICS_HZ
 from gesture_teleop.sim_endpoint.robots.base import RobotController
 from gesture_teleop.sim_endpoint.scenes.base import Scene
-
-PHYSICS_HZ = 240
 
 
 class World:

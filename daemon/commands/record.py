@@ -5,7 +5,9 @@
 Works from any image source (camera, video, folder/glob of images). The trace (JSONL, see
 gesture_teleop.daemon.sources.trace) replays without camera or model via
 ``--source trace.jsonl`` in `run`, `classify` or tests. Ctrl-C stops a camera recording;
-everything written so far is kept (one flushed line per frame).
+everything written so far is kept (one line per frame, each written whole). A write that
+fails (a full disk) is one line and exit status 1; the file keeps only the complete lines
+before it, so every line in it parses.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_USAGE, report
+
+PROG = "gesture-daemon record"
 HELP = "record hand/pose landmarks from a camera, video or images to a JSONL trace"
 
 
@@ -47,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from gesture_teleop.daemon.sources import (
         CorruptFrame,
         SourceError,
+        TraceWriteError,
         TraceWriter,
         open_source,
     )
@@ -58,22 +64,30 @@ def run(args: argparse.Namespace) -> int:
     try:
         paths = models_from_args(args, need_pose=args.pose)
     except ModelError as exc:
-        print(f"gesture-daemon record: {exc}", file=sys.stderr)
-        return 2
+        return report(exc, PROG, EXIT_USAGE)
     options = {"width": args.width, "height": args.height, "fps": args.fps}
     if args.source.endswith(".jsonl"):
         options = {}
     try:
         source = open_source(args.source, **options)
     except SourceError as exc:
-        print(f"gesture-daemon record: {exc}", file=sys.stderr)
-        return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    hands = HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
-    pose = PoseTracker(paths.pose) if args.pose else None
+        return report(f"--source: {exc}", PROG, EXIT_USAGE)
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        writer = TraceWriter(args.out)
+    except OSError as exc:
+        source.close()
+        return report(f"--out: cannot write {args.out}: {exc.strerror or exc}", PROG, EXIT_USAGE)
+    try:
+        hands = HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
+        pose = PoseTracker(paths.pose) if args.pose else None
+    except (ValueError, RuntimeError, OSError) as exc:  # MediaPipe: not a valid model
+        source.close()
+        writer.close()
+        return report(f"--hand-model/--pose-model: cannot load: {exc}", PROG, EXIT_USAGE)
     bad = 0
     status = 0
-    with source, hands, TraceWriter(args.out) as writer:
+    with source, hands, writer:
         try:
             while not args.max_frames or writer.count < args.max_frames:
                 try:
@@ -104,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             say("interrupted")
         except SourceError as exc:
-            print(f"gesture-daemon record: {exc}", file=sys.stderr)
-            status = 1
+            status = report(f"--source: {exc}", PROG, EXIT_FAILURE)
+        except TraceWriteError as exc:  # a full disk: the file holds only complete lines
+            status = report(f"--out: {exc}", PROG, EXIT_FAILURE)
         finally:
             if pose:
                 pose.close()

@@ -3,6 +3,12 @@
 (right, up) in normalized image units -> v = gain_v * up, omega = -gain_omega * right,
 each through a deadzone, then acceleration- and speed-limited against the previous
 command (speeding up is limited; slowing down is immediate, see limits.accel_limit).
+
+``v_max`` and ``omega_max`` are bounded at validation by the robot's own limits
+(``robot_v_max``/``robot_omega_max``, set per profile from the robot's published figures)
+and by what the wire can carry (protocol/validation.py): a limit the robot or the
+BaseVelocity message cannot take is refused when the config is read, not dropped at
+publish time.
 """
 
 from __future__ import annotations
@@ -10,9 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from gesture_teleop.daemon.policy.config import check_positive, check_range
+from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.limits import accel_limit, clamp, deadzone
 from gesture_teleop.protocol.messages import BaseVelocity
+from gesture_teleop.protocol.validation import ANGULAR_SPEED, LINEAR_SPEED
 
 
 @dataclass
@@ -26,11 +33,21 @@ class BaseDriveConfig:
     accel_omega: float
 
     max_deadzone: ClassVar[float] = 0.5
+    robot_v_max: ClassVar[float] = LINEAR_SPEED[1]  # m/s, the robot's limit (per profile)
+    robot_omega_max: ClassVar[float] = ANGULAR_SPEED[1]  # rad/s
 
     def __post_init__(self) -> None:
         for key in ("gain_v", "gain_omega", "v_max", "omega_max", "accel_v", "accel_omega"):
             check_positive(getattr(self, key), key)
         check_range(self.deadzone, "deadzone", 0.0, self.max_deadzone)
+        for key, robot, wire in (
+            ("v_max", self.robot_v_max, LINEAR_SPEED[1]),
+            ("omega_max", self.robot_omega_max, ANGULAR_SPEED[1]),
+        ):
+            limit = min(robot, wire)
+            why = "the robot's limit" if robot <= wire else "the wire's BaseVelocity range"
+            value = getattr(self, key)
+            check(value <= limit, key, f"must be <= {limit:g} ({why}), got {value:g}")
 
     def command(self, right: float, up: float, previous: BaseVelocity, dt: float) -> BaseVelocity:
         v = self.gain_v * deadzone(up, self.deadzone)

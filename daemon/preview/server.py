@@ -6,12 +6,23 @@ only while someone watches (a stream client, or a /frame.jpg or /status.json req
 the last 2 s). Bound to 127.0.0.1 by default: the preview shows the operator's camera.
 
 Routes: ``/`` (page), ``/stream.mjpg``, ``/frame.jpg``, ``/status.json``.
+
+Hardening (issue 12): a request is answered only if its Host header names this server
+(its bind address, the address the client connected to, ``localhost``, 127.0.0.1 or
+[::1], or one of ``preview.allowed_hosts``) with its port, so a DNS-rebinding page cannot
+read the camera. Every client socket has a timeout (``client_timeout_s``), at most
+``max_clients`` connections are served at once (more are refused with 503 at accept, the
+accept loop never waits), and a client that goes away is one debug line, not a traceback.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import logging
+import select
+import socket
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -27,6 +38,71 @@ from gesture_teleop.daemon.preview.overlay import MenuButton, command_lines, dra
 log = logging.getLogger(__name__)
 BOUNDARY = "gesture-teleop-frame"
 WATCH_GRACE_S = 2.0
+LOCAL_HOSTS = ("localhost", "127.0.0.1", "[::1]")
+REFUSED = b"HTTP/1.0 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+
+
+def host_name(address: str) -> str:
+    """An address as it appears in a Host header: IPv6 in brackets, names lower-case."""
+    try:
+        ip = ipaddress.ip_address(address.strip("[]"))
+    except ValueError:
+        return address.lower().rstrip(".")
+    return f"[{ip.compressed}]" if ip.version == 6 else ip.compressed
+
+
+def split_host(header: str) -> tuple[str, int | None]:
+    """``name[:port]`` of a Host header -> (host_name(name), port or None)."""
+    header = header.strip()
+    if header.startswith("["):
+        name, _, rest = header.partition("]")
+        name, port = name + "]", rest[1:] if rest.startswith(":") else ""
+    elif header.count(":") == 1:
+        name, _, port = header.partition(":")
+    else:
+        name, port = header, ""
+    if port and not port.isdigit():
+        raise ValueError(f"bad port in Host {header!r}")
+    return host_name(name), int(port) if port else None
+
+
+class _Server(ThreadingHTTPServer):
+    """A thread per client, at most ``max_clients`` of them; quiet about clients that go."""
+
+    daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], handler: type, max_clients: int) -> None:
+        if ":" in address[0]:
+            self.address_family = socket.AF_INET6
+        self._slots = threading.BoundedSemaphore(max_clients)
+        self.refused = 0
+        super().__init__(address, handler)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        if not self._slots.acquire(blocking=False):
+            self.refused += 1
+            try:
+                request.settimeout(0.2)
+                request.sendall(REFUSED)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        error = sys.exc_info()[1]
+        log.debug("preview client %s: %s: %s", client_address[0], type(error).__name__, error)
 
 
 class PreviewServer:
@@ -49,9 +125,9 @@ class PreviewServer:
         self._last_request = 0.0
         self._closing = threading.Event()
         self._page = resources.files(__package__).joinpath("page.html").read_bytes()
-        self._httpd = ThreadingHTTPServer((config.bind, config.port), self._handler_class())
-        self._httpd.daemon_threads = True
+        self._httpd = _Server((config.bind, config.port), self._handler_class(), config.max_clients)
         self.port = self._httpd.server_address[1]
+        self._hosts = {host_name(h) for h in (*LOCAL_HOSTS, config.bind, *config.allowed_hosts)}
         self._threads = [
             threading.Thread(target=self._httpd.serve_forever, name="preview-http", daemon=True),
             threading.Thread(target=self._render_loop, name="preview-render", daemon=True),
@@ -149,6 +225,23 @@ class PreviewServer:
         with self._cond:
             return dict(self._status, frames=self.frames_rendered)
 
+    def host_allowed(self, header: str | None, local_address: str) -> bool:
+        """The Host header names this server (see the module docstring) with its port."""
+        if not header:
+            return False
+        try:
+            name, port = split_host(header)
+        except ValueError:
+            return False
+        if (port or 80) != self.port:
+            return False
+        return name in self._hosts or name == host_name(local_address)
+
+    @property
+    def refused(self) -> int:
+        """Connections refused because ``max_clients`` were being served."""
+        return self._httpd.refused
+
     def close(self) -> None:
         self._closing.set()
         with self._cond:
@@ -163,6 +256,7 @@ class PreviewServer:
 
         class Handler(BaseHTTPRequestHandler):
             server_version = "gesture-teleop-preview"
+            timeout = server.config.client_timeout_s  # socket timeout of every client
 
             def log_message(self, format: str, *args: Any) -> None:
                 log.debug("preview %s " + format, self.client_address[0], *args)
@@ -176,6 +270,11 @@ class PreviewServer:
                 self.wfile.write(body)
 
             def do_GET(self) -> None:
+                local = self.connection.getsockname()[0]
+                if not server.host_allowed(self.headers.get("Host"), local):
+                    log.info("preview: refused Host %r", self.headers.get("Host"))
+                    self.send_error(HTTPStatus.FORBIDDEN, "Host not allowed")
+                    return
                 path = self.path.split("?", 1)[0]
                 server._last_request = time.monotonic()
                 if path in ("/", "/index.html"):
@@ -204,7 +303,10 @@ class PreviewServer:
                 seen = 0
                 try:
                     while not server._closing.is_set():
-                        seen, jpeg = server.wait_jpeg(seen, 1.0)
+                        latest, jpeg = server.wait_jpeg(seen, 1.0)
+                        if latest == seen and self._peer_gone():
+                            return  # nothing new to send: notice a client that left
+                        seen = latest
                         if not jpeg:
                             continue
                         self.wfile.write(
@@ -214,9 +316,17 @@ class PreviewServer:
                             + b"\r\n"
                         )
                         self.wfile.flush()
-                except (BrokenPipeError, ConnectionResetError):
+                except OSError:  # gone (BrokenPipe, reset) or stuck past the timeout
                     pass
                 finally:
                     server.stream_clients -= 1
+
+            def _peer_gone(self) -> bool:
+                """The client closed its end (readable at EOF) or the socket failed."""
+                try:
+                    readable, _, _ = select.select([self.connection], [], [], 0)
+                    return bool(readable) and not self.connection.recv(1, socket.MSG_PEEK)
+                except OSError:
+                    return True
 
         return Handler

@@ -42,6 +42,7 @@ from gesture_teleop.daemon.sources.trace import (
     TraceFormatError,
     TraceRecord,
     TraceSource,
+    TraceWriteError,
     TraceWriter,
 )
 
@@ -57,6 +58,7 @@ __all__ = [
     "TraceFormatError",
     "TraceRecord",
     "TraceSource",
+    "TraceWriteError",
     "TraceWriter",
     "VideoFileSource",
     "is_camera_spec",

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
@@ -26,6 +28,7 @@ from gesture_teleop.protocol.messages import (
     Subsystem,
     TeleopMode,
 )
+from gesture_teleop.protocol.validation import JOINT
 
 N_JOINTS = len(ARM_JOINT_ORDER["husky_vx300"])
 JOINT_MASK = (1 << N_JOINTS) - 1
@@ -49,6 +52,14 @@ class HuskyBaseConfig(BaseDriveConfig):
     accel_v: float = 3.0
     accel_omega: float = 6.0
 
+    # Clearpath husky_control/config/control.yaml (the endpoint's HuskyVX300Config too)
+    robot_v_max: ClassVar[float] = 1.0
+    robot_omega_max: ClassVar[float] = 2.0
+
+
+#: ViperX 300 joint velocity limit, rad/s (vx300.urdf.xacro: velocity pi on every joint).
+VX300_JOINT_SPEED = math.pi
+
 
 @dataclass
 class HuskyArmConfig:
@@ -68,6 +79,8 @@ class HuskyArmConfig:
         check_positive(self.ee_speed, "ee_speed")
         check(self.ee_speed <= 2.0, "ee_speed", "must be <= 2.0 m/s")
         check_positive(self.joint_speed, "joint_speed")
+        limit = VX300_JOINT_SPEED
+        check(self.joint_speed <= limit, "joint_speed", f"must be <= {limit:.4f} rad/s (URDF)")
         check(len(self.start) == N_JOINTS, "start", f"must have {N_JOINTS} joint values")
 
 
@@ -92,6 +105,8 @@ class Vx300KinematicsConfig:
         check(len(self.joint_upper) == N_JOINTS, "joint_upper", f"must have {N_JOINTS} values")
         for i, (lo, hi) in enumerate(zip(self.joint_lower, self.joint_upper, strict=False)):
             check(lo < hi, f"joint_lower[{i}]", f"must be below joint_upper[{i}]")
+            for key, value in ((f"joint_lower[{i}]", lo), (f"joint_upper[{i}]", hi)):
+                check_range(value, key, *JOINT)  # what ArmTarget can carry
 
     def planar(self) -> Vx300Planar:
         return Vx300Planar(

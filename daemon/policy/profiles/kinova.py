@@ -36,8 +36,11 @@ from gesture_teleop.protocol.messages import (
     Subsystem,
     TeleopMode,
 )
+from gesture_teleop.protocol.validation import EE_POSITION, JOINT
 
 Vec3 = tuple[float, float, float]
+#: Kinova Gen3 maximum Cartesian tool speed, m/s (the endpoint's cartesian_speed bound).
+GEN3_TOOL_SPEED = 0.5
 
 
 @dataclass
@@ -54,10 +57,13 @@ class KinovaArmConfig:
         for key in ("gain_z_from_image_x", "gain_x_from_image_y", "gain_y_from_second_x"):
             check_range(getattr(self, key), key, -5.0, 5.0)
         check_positive(self.ee_speed, "ee_speed")
-        check(self.ee_speed <= 1.0, "ee_speed", "must be <= 1.0 m/s")
+        limit = GEN3_TOOL_SPEED
+        check(self.ee_speed <= limit, "ee_speed", f"must be <= {limit} m/s (Gen3 tool speed)")
         for i in range(3):
             lo, hi = self.workspace_min[i], self.workspace_max[i]
             check(lo < hi, f"workspace_min[{i}]", f"must be below workspace_max[{i}]")
+            check_range(lo, f"workspace_min[{i}]", *EE_POSITION)  # what ArmTarget carries
+            check_range(hi, f"workspace_max[{i}]", *EE_POSITION)
             check(lo <= self.ee_home[i] <= hi, f"ee_home[{i}]", "must lie inside the workspace")
 
 
@@ -73,6 +79,8 @@ class KinovaHandConfig:
     def __post_init__(self) -> None:
         for key in ("closure_rate", "wrist_pitch_limit", "wrist_yaw_limit", "wrist_speed"):
             check_positive(getattr(self, key), key)
+        for key in ("wrist_pitch_limit", "wrist_yaw_limit"):
+            check_range(getattr(self, key), key, hi=JOINT[1])  # what HandJoints carries
         check_range(self.wrist_pitch_gain, "wrist_pitch_gain", -5.0, 5.0)
         check_range(self.wrist_yaw_gain, "wrist_yaw_gain", -5.0, 5.0)
 

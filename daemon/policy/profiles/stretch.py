@@ -35,6 +35,7 @@ from gesture_teleop.protocol.messages import (
     Subsystem,
     TeleopMode,
 )
+from gesture_teleop.protocol.validation import JOINT
 
 BUTTONS = ("base", "lift", "arm", "gripper", "continue")
 BUTTON_SUBSYSTEM = (Subsystem.BASE, Subsystem.LIFT, Subsystem.ARM, Subsystem.GRIPPER)
@@ -89,6 +90,9 @@ class StretchBaseConfig(BaseDriveConfig):
     accel_omega: float = 1.5
 
     max_deadzone: ClassVar[float] = 0.45
+    # Hello Robot stretch_body base profile for fast moves (the endpoint's StretchConfig)
+    robot_v_max: ClassVar[float] = 0.3
+    robot_omega_max: ClassVar[float] = 1.0
 
 
 @dataclass
@@ -103,11 +107,17 @@ class LevelConfig:
     pickup_levels: float = 0.15  # re-engage when |measured - held| <= this (level units)
     start: float = 0.0  # joint position assumed before any command (or from sync_robot_state)
 
+    robot_speed: ClassVar[float] = 1.0  # the joint's speed limit (m/s), set per joint
+
     def __post_init__(self) -> None:
         check(self.lower < self.upper, "lower", "must be below upper")
+        check_range(self.lower, "lower", *JOINT)  # what ArmTarget can carry
+        check_range(self.upper, "upper", *JOINT)
         check_range(self.step, "step", 0.01, 1.0)
         check_range(self.hysteresis, "hysteresis", 0.0, 0.5)
         check_positive(self.speed, "speed")
+        limit = self.robot_speed
+        check(self.speed <= limit, "speed", f"must be <= {limit:g} m/s (the robot's limit)")
         check_range(self.pickup_levels, "pickup_levels", 0.0, 1.0)
         check_range(self.start, "start", self.lower, self.upper)
 
@@ -116,11 +126,15 @@ class LevelConfig:
 class LiftConfig(LevelConfig):
     full_scale: float = 1.2  # shoulder widths of wrist height for the whole 0..1 range
 
+    robot_speed: ClassVar[float] = 0.15  # stretch_description lift limit
+
 
 @dataclass
 class ExtensionConfig(LevelConfig):
     angle_min_deg: float = 60.0  # elbow angle (shoulder-elbow-wrist) at level 0 (retracted)
     angle_max_deg: float = 170.0  # at level 1 (fully extended)
+
+    robot_speed: ClassVar[float] = 0.3  # stretch_description arm extension limit
 
     def __post_init__(self) -> None:
         super().__post_init__()
