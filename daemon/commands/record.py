@@ -13,6 +13,7 @@ before it, so every line in it parses.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -61,33 +62,38 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(text, file=sys.stderr)
 
-    try:
-        paths = models_from_args(args, need_pose=args.pose)
-    except ModelError as exc:
-        return report(exc, PROG, EXIT_USAGE)
-    options = {"width": args.width, "height": args.height, "fps": args.fps}
-    if args.source.endswith(".jsonl"):
-        options = {}
-    try:
-        source = open_source(args.source, **options)
-    except SourceError as exc:
-        return report(f"--source: {exc}", PROG, EXIT_USAGE)
-    try:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        writer = TraceWriter(args.out)
-    except OSError as exc:
-        source.close()
-        return report(f"--out: cannot write {args.out}: {exc.strerror or exc}", PROG, EXIT_USAGE)
-    try:
-        hands = HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
-        pose = PoseTracker(paths.pose) if args.pose else None
-    except (ValueError, RuntimeError, OSError) as exc:  # MediaPipe: not a valid model
-        source.close()
-        writer.close()
-        return report(f"--hand-model/--pose-model: cannot load: {exc}", PROG, EXIT_USAGE)
+    is_trace = args.source.endswith(".jsonl")  # a trace is copied: no model needed
+    paths = None
+    if not is_trace:
+        try:
+            paths = models_from_args(args, need_pose=args.pose)
+        except ModelError as exc:
+            return report(exc, PROG, EXIT_USAGE)
+    options = {} if is_trace else {"width": args.width, "height": args.height, "fps": args.fps}
     bad = 0
     status = 0
-    with source, hands, writer:
+    with contextlib.ExitStack() as stack:
+        try:
+            source = stack.enter_context(open_source(args.source, **options))
+        except SourceError as exc:
+            return report(f"--source: {exc}", PROG, EXIT_USAGE)
+        try:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            writer = stack.enter_context(TraceWriter(args.out))
+        except OSError as exc:
+            reason = exc.strerror or exc
+            return report(f"--out: cannot write {args.out}: {reason}", PROG, EXIT_USAGE)
+        hands = pose = None
+        if paths is not None:
+            try:
+                hands = stack.enter_context(
+                    HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
+                )
+                if args.pose:
+                    pose = PoseTracker(paths.pose)
+                    stack.callback(pose.close)
+            except (ValueError, RuntimeError, OSError) as exc:  # MediaPipe: not a valid model
+                return report(f"--hand-model/--pose-model: cannot load: {exc}", PROG, EXIT_USAGE)
         try:
             while not args.max_frames or writer.count < args.max_frames:
                 try:
@@ -101,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
                 if not isinstance(item, Frame):  # a trace: copy it
                     writer.write(item)
                     continue
+                assert hands is not None
                 t_ms = round(item.t * 1000)
                 height, width = item.image.shape[:2]
                 writer.write(
@@ -121,11 +128,7 @@ def run(args: argparse.Namespace) -> int:
             status = report(f"--source: {exc}", PROG, EXIT_FAILURE)
         except TraceWriteError as exc:  # a full disk: the file holds only complete lines
             status = report(f"--out: {exc}", PROG, EXIT_FAILURE)
-        finally:
-            if pose:
-                pose.close()
-    say(
-        f"wrote {writer.count} frames to {args.out}"
-        + (f" ({bad} unreadable skipped)" if bad else "")
-    )
+    if status == 0:  # after an error, its one line says it all
+        skipped = f" ({bad} unreadable skipped)" if bad else ""
+        say(f"wrote {writer.count} frames to {args.out}{skipped}")
     return status

@@ -70,6 +70,7 @@ class _Server(ThreadingHTTPServer):
     """A thread per client, at most ``max_clients`` of them; quiet about clients that go."""
 
     daemon_threads = True
+    request_queue_size = 64  # a burst waits in the kernel to be refused, not in SYN retries
 
     def __init__(self, address: tuple[str, int], handler: type, max_clients: int) -> None:
         if ":" in address[0]:

@@ -333,6 +333,8 @@ class TraceSource(FrameSource):
                 record = decode_line(raw, self._index)
             except BAD_LINE_ERRORS as exc:
                 reason = f"{type(exc).__name__}: {exc}" if isinstance(exc, RecursionError) else exc
+                reason = " ".join(str(reason).split())
+                reason = reason if len(reason) <= 160 else reason[:157] + "..."
                 raise TraceFormatError(f"{where}: bad trace line: {reason}") from None
             if record is not None:
                 break

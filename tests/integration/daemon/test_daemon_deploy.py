@@ -75,6 +75,9 @@ def test_units_verify_and_are_hardened(tmp_path: Path) -> None:
         "RestrictAddressFamilies=AF_INET AF_INET6 AF_NETLINK AF_CAN AF_UNIX",
     ):  # fmt: skip
         assert directive in text, directive
+    for unit in UNITS:  # a bad config exits 2 (docs/SERVICE.md): no restart loop
+        lines = (DEPLOY / unit).read_text().splitlines()
+        assert "RestartPreventExitStatus=2" in lines, unit
     score = exposure(root, "gesture-daemon.service")
     assert score <= MAX_EXPOSURE
     recorded = re.search(r"exposure level: \*\*([\d.]+)", (REPO / "docs/SECURITY.md").read_text())
