@@ -477,8 +477,9 @@ class TeleopLoop:
         try:
             stop = self.policy.stop(self.policy_time(now))
             self.mode = stop.mode.mode
-        except Exception:
-            log.warning("the policy has no stop; sending zero base velocity", exc_info=True)
+        except Exception as exc:
+            log.warning("the policy has no stop (%s); sending zero base velocity", exc)
+            log.debug("the policy's stop failed", exc_info=True)
             stop = None
         for _ in range(self.settings.stop_repeats):
             if stop is not None:

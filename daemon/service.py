@@ -1,8 +1,12 @@
-"""Assemble and run the daemon: config -> policy -> source -> models -> transport -> loop.
+"""Assemble and run the daemon: config -> policy -> source -> models -> preview ->
+transport -> loop.
 
-Order matters for safety: everything that can be wrong in the configuration (values,
-profile, gain overrides, a missing input file) is checked **before** the transport is
-opened, so a bad config exits 2 without sending anything.
+Order matters for safety: everything that can be wrong in the configuration (values and
+their bounds, profile, gain overrides, a missing input file, a corrupt model file, a
+preview address or port that cannot be bound) is checked **before** the transport is
+opened, so a bad config exits 2 without sending anything. Once the transport is open,
+every way out sends a stop first (the loop's guard, TeleopLoop.run). Exit statuses:
+daemon/errors.py and docs/SERVICE.md.
 """
 
 from __future__ import annotations
@@ -109,6 +113,11 @@ def build_feed(config: DaemonConfig) -> Feed:
     return PacedFeed(source, retryable, speed=config.source.replay_speed)
 
 
+class StartupError(RuntimeError):
+    """The environment is not ready (a transport that cannot open, a model cache that
+    cannot load): one line, exit 1, so systemd retries."""
+
+
 def check_model_files(config: DaemonConfig) -> None:
     """Model files given by path must be .task bundles of the right kind (a zip listing,
     cheap): a ConfigError naming the key otherwise. The cache is checked when it loads."""
@@ -185,11 +194,6 @@ def run_service(
         signal_flags.restore()
         if fatal is not None:
             fatal.reraise()
-
-
-class StartupError(RuntimeError):
-    """The environment is not ready (a transport that cannot open, a model cache that
-    cannot load): one line, exit 1, so systemd retries."""
 
 
 def effective_frame_timeout(configured: float, fps: float) -> float:
@@ -284,9 +288,9 @@ def _run(
             return EXIT_OK
         # Nothing has been sent until here. From here on every way out sends a stop: the
         # loop's guard (TeleopLoop.run), or emergency_stop if the loop never started.
-        log.info("config: %s", config.path or "(defaults, no file)")
         transport = open_transport_checked(config)
         closers.append(transport.close)
+        log.info("config: %s", config.path or "(defaults, no file)")
         publisher = Publisher(transport)
         try:
             if preview is not None:
@@ -331,7 +335,9 @@ def _run(
                 log.debug("close failed", exc_info=True)
 
 
-def emergency_stop(publisher: Publisher, policy: TeleopPolicy, repeats: int, notifier) -> None:
+def emergency_stop(
+    publisher: Publisher, policy: TeleopPolicy, repeats: int, notifier: Notifier
+) -> None:
     """A stop on an open transport before the loop took over (its guard does the same)."""
     log.error("start-up failed after the transport opened: sending a stop")
     notifier.stopping("stopping (start-up failed)")

@@ -140,8 +140,6 @@ def main(argv: list[str] | None = None) -> int:
         flag = next((f for name, f in CONFIG_FLAGS.items() if str(exc).startswith(name)), "")
         parser.error(f"argument {flag}: {exc}" if flag else str(exc))
     check_transport_flags(parser, args)
-    from gesture_teleop.sim_endpoint.endpoint import Endpoint  # PyBullet: after the checks
-
     try:
         transport = transport_from_args(args)
     except Exception as exc:
@@ -149,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     endpoint = None
     notifier = Notifier()
     try:
+        from gesture_teleop.sim_endpoint.endpoint import Endpoint  # PyBullet: after the checks
+
         endpoint = Endpoint(config, transport)
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())

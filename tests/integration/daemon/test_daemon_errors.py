@@ -101,6 +101,22 @@ def test_every_bad_flag_or_key_is_one_line_exit_2_and_nothing_sent(
             assert check.returncode == 2 and what in one_line(check.stderr), (args, check)
 
 
+def test_a_transport_that_cannot_open_is_one_line_exit_1(tmp_path: Path, husky_trace: Path) -> None:
+    """Not a config error: a CAN link that is not up yet may be there on systemd's next try
+    (the units restart status 1, not 2)."""
+    for name in ("gesture-daemon", "gesture-sim"):
+        can = ["--transport", "can", "--can-interface", "socketcan", "--can-channel", "nope0"]
+        if name == "gesture-daemon":
+            argv = [*DAEMON, *can, "--source", str(husky_trace)]
+        else:
+            argv = [*SIM, *can, "--robot", "husky_vx300"]
+        done = run(argv, tmp_path)
+        assert done.returncode == 1, done.stderr
+        line = one_line(done.stderr)
+        assert line.startswith(f"{name}:") and "nope0" in line, line
+        assert "transport" in line, line
+
+
 def test_gesture_sim_flags_are_one_line_exit_2(tmp_path: Path) -> None:
     cases = [
         (["--watchdog-ms", "1e9"], "--watchdog-ms"),  # turned the watchdog off
