@@ -57,6 +57,7 @@ MAX_INDEX = 2**63 - 1
 # border), world landmarks are metres. Larger values are garbage, and their squares
 # would overflow float32 in the features.
 MAX_COORDINATE = 100.0
+NUMBER_TYPES = frozenset((int, float))
 
 
 @dataclass(slots=True)
@@ -69,16 +70,15 @@ class TraceFormatError(CorruptFrame):
 
 
 def _array(value: Any, rows: int, cols: int, what: str) -> np.ndarray:
-    if not isinstance(value, list) or not all(isinstance(row, list) for row in value):
-        raise TypeError(f"{what} must be a list of {rows} lists of {cols} numbers")
-    if any(isinstance(v, bool) or not isinstance(v, int | float) for row in value for v in row):
+    shaped = type(value) is list and len(value) == rows
+    if not shaped or any(type(row) is not list or len(row) != cols for row in value):
+        raise ValueError(f"{what} must be {rows}x{cols} numbers")
+    if not all(type(v) in NUMBER_TYPES for row in value for v in row):  # bool is not a number
         raise TypeError(f"{what} must hold numbers only")
     try:
-        array = np.asarray(value, dtype=np.float64)
-    except (ValueError, OverflowError) as exc:  # ragged rows, ints beyond float64
-        raise ValueError(f"{what} must be {rows}x{cols} numbers ({exc})") from None
-    if array.shape != (rows, cols):
-        raise ValueError(f"{what} must be {rows}x{cols}, got shape {array.shape}")
+        array = np.array(value, dtype=np.float64)
+    except OverflowError:  # an int beyond float64
+        raise ValueError(f"{what} has a number beyond float64") from None
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{what} contains non-finite values")
     if np.any(np.abs(array) > MAX_COORDINATE):
