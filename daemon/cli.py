@@ -4,8 +4,8 @@
 subcommands live in daemon/commands/<name>.py, each with `HELP`,
 `add_arguments(parser)` and `run(args) -> int`.
 
-A :class:`~gesture_teleop.daemon.errors.UsageError` (a ConfigError included) that escapes
-a subcommand is one line on stderr and exit status 2 (daemon/errors.py).
+A :class:`~gesture_teleop.common.errors.UsageError` (a ConfigError included) that escapes
+a subcommand is one line on stderr and exit status 2 (common/errors.py).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import argparse
 import importlib
 import sys
 
-from gesture_teleop.daemon.errors import OneLineParser, UsageError, report
+from gesture_teleop.common.errors import OneLineParser, UsageError, report
 
 SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate")
 DEFAULT_SUBCOMMAND = "run"

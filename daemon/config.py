@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
-from gesture_teleop.daemon.errors import UsageError
+from gesture_teleop.common.errors import UsageError
 
 DEFAULT_CONFIG_PATH = Path("/etc/gesture-teleop/daemon.toml")
 ENV_PREFIX = "GESTURE_TELEOP_"

@@ -33,8 +33,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.config import LoopConfig
-from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.feeds import Feed, wall_us
 from gesture_teleop.daemon.perception.types import Frame, Observation
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy

@@ -6,7 +6,7 @@ their bounds, profile, gain overrides, a missing input file, a corrupt model fil
 preview address or port that cannot be bound) is checked **before** the transport is
 opened, so a bad config exits 2 without sending anything. Once the transport is open,
 every way out sends a stop first (the loop's guard, TeleopLoop.run). Exit statuses:
-daemon/errors.py and docs/SERVICE.md.
+common/errors.py and docs/SERVICE.md.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK, report
 from gesture_teleop.daemon.config import (
     MAX_FRAME_TIMEOUT_S,
     ConfigError,
@@ -28,7 +29,6 @@ from gesture_teleop.daemon.config import (
     Layer,
     load_config,
 )
-from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_OK, report
 from gesture_teleop.daemon.feeds import (
     FastFeed,
     Feed,

@@ -19,7 +19,7 @@ import signal
 import sys
 from pathlib import Path
 
-from gesture_teleop.daemon.errors import EXIT_FAILURE, OneLineParser, report
+from gesture_teleop.common.errors import EXIT_FAILURE, OneLineParser, report
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
 

@@ -17,7 +17,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from gesture_teleop.daemon.errors import EXIT_FAILURE, EXIT_USAGE, report
+from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_USAGE, report
 
 PROG = "gesture-daemon record"
 HELP = "record hand/pose landmarks from a camera, video or images to a JSONL trace"

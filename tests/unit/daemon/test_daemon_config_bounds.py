@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from gesture_teleop.common.errors import UsageError
 from gesture_teleop.daemon.config import (
     ConfigError,
     LoopConfig,
@@ -17,7 +18,6 @@ from gesture_teleop.daemon.config import (
     load_config,
     parse_override,
 )
-from gesture_teleop.daemon.errors import UsageError
 
 
 def test_frame_timeout_is_at_most_1s() -> None:

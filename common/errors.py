@@ -1,4 +1,5 @@
-"""User errors and exit statuses, shared by `gesture-daemon` and `gesture-sim`.
+"""User errors and exit statuses, shared by `gesture-daemon` and `gesture-sim` (so it imports
+nothing else of this project).
 
 A mistake of the user (a bad flag, config key, file or model) is one line on stderr that
 names the key or flag, ``<prog>: <key or flag>: <message>``, and exit status 2, never a
