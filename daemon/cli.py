@@ -4,6 +4,9 @@
 subcommands live in daemon/commands/<name>.py, each with `HELP`,
 `add_arguments(parser)` and `run(args) -> int`. `gesture-daemon --help` shows the
 subcommands and then the run options.
+
+A :class:`~gesture_teleop.common.errors.UsageError` (a ConfigError included) that escapes
+a subcommand is one line on stderr and exit status 2 (common/errors.py).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import argparse
 import importlib
 import sys
 
+from gesture_teleop.common.errors import OneLineParser, UsageError, report
 from gesture_teleop.common.version import version_line
 
 SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate", "protocol", "robots")
@@ -20,7 +24,7 @@ TOP_LEVEL_FLAGS = ("-h", "--help", "--version")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gesture-daemon",
         description=(
             "Gesture teleoperation edge daemon: camera -> MediaPipe hands/pose -> gesture MLP "
@@ -61,7 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in TOP_LEVEL_FLAGS):
         argv.insert(0, DEFAULT_SUBCOMMAND)
     args = parser.parse_args(argv)
-    return int(args.handler(args) or 0)
+    try:
+        return int(args.handler(args) or 0)
+    except UsageError as exc:
+        return report(exc)
 
 
 if __name__ == "__main__":

@@ -7,11 +7,36 @@ from pathlib import Path
 
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
-from gesture_teleop.sim_endpoint.view import ViewConfig
-from gesture_teleop.sim_endpoint.world import PHYSICS_HZ
 
+PHYSICS_HZ = 240  # the world's default step rate (sim_endpoint/world.py)
 WATCHDOG_FEEDS = ("auto", "base", "any")
+#: The longest the robot may act on its last command with none arriving (a larger value,
+#: 1e9 say, would turn the watchdog off).
+MAX_WATCHDOG_MS = 1000.0
 WATCHDOG_STOPS = ("brake", "ramp")
+
+
+@dataclass(frozen=True, slots=True)
+class ViewConfig:
+    rate_hz: float = 10.0  # 0: no view
+    width: int = 320
+    height: int = 240
+    jpeg_quality: int = 70
+    cpu_budget: float = 0.1  # fraction of one core the renderer may use
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.rate_hz <= 60:
+            raise ValueError(f"view rate must be in [0, 60] Hz, got {self.rate_hz}")
+        if not (16 <= self.width <= 1920 and 16 <= self.height <= 1080):
+            raise ValueError(f"view size {self.width}x{self.height}: 16x16 .. 1920x1080")
+        if not 10 <= self.jpeg_quality <= 100:
+            raise ValueError(f"view JPEG quality must be in 10..100, got {self.jpeg_quality}")
+        if not 0 < self.cpu_budget <= 1:
+            raise ValueError(f"view CPU budget must be in (0, 1], got {self.cpu_budget}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.rate_hz > 0
 
 
 @dataclass(frozen=True)
@@ -46,8 +71,10 @@ class EndpointConfig:
             raise ValueError(f"physics_hz must be >= 60, got {self.physics_hz}")
         if not 0 < self.state_rate_hz <= self.physics_hz:
             raise ValueError(f"state rate must be in (0, {self.physics_hz}] Hz")
-        if not self.watchdog_ms > 0:
-            raise ValueError(f"watchdog_ms must be > 0, got {self.watchdog_ms}")
+        if not 0 < self.watchdog_ms <= MAX_WATCHDOG_MS:
+            raise ValueError(
+                f"watchdog_ms must be in (0, {MAX_WATCHDOG_MS:g}] ms, got {self.watchdog_ms:g}"
+            )
         if self.watchdog_feed not in WATCHDOG_FEEDS:
             raise ValueError(f"watchdog_feed must be one of {WATCHDOG_FEEDS}")
         if self.watchdog_stop not in WATCHDOG_STOPS:

@@ -25,39 +25,16 @@ import multiprocessing
 import os
 import signal
 import time
-from dataclasses import dataclass
 
 import pybullet as p
 from gesture_teleop.protocol.messages import Heartbeat
 from gesture_teleop.protocol.view import ViewFrame, wall_us
+from gesture_teleop.sim_endpoint.config import ViewConfig
 
 log = logging.getLogger(__name__)
 
 RENDER_NICENESS = 5
 Poses = list[tuple[int, tuple, tuple, tuple[float, ...]]]
-
-
-@dataclass(frozen=True, slots=True)
-class ViewConfig:
-    rate_hz: float = 10.0  # 0: no view
-    width: int = 320
-    height: int = 240
-    jpeg_quality: int = 70
-    cpu_budget: float = 0.1  # fraction of one core the renderer may use
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.rate_hz <= 60:
-            raise ValueError(f"view rate must be in [0, 60] Hz, got {self.rate_hz}")
-        if not (16 <= self.width <= 1920 and 16 <= self.height <= 1080):
-            raise ValueError(f"view size {self.width}x{self.height}: 16x16 .. 1920x1080")
-        if not 10 <= self.jpeg_quality <= 100:
-            raise ValueError(f"view JPEG quality must be in 10..100, got {self.jpeg_quality}")
-        if not 0 < self.cpu_budget <= 1:
-            raise ValueError(f"view CPU budget must be in (0, 1], got {self.cpu_budget}")
-
-    @property
-    def enabled(self) -> bool:
-        return self.rate_hz > 0
 
 
 def body_poses(client: int) -> Poses:

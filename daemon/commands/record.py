@@ -5,15 +5,21 @@
 Works from any image source (camera, video, folder/glob of images). The trace (JSONL, see
 gesture_teleop.daemon.sources.trace) replays without camera or model via
 ``--source trace.jsonl`` in `run`, `classify` or tests. Ctrl-C stops a camera recording;
-everything written so far is kept (one flushed line per frame).
+everything written so far is kept (one line per frame, each written whole). A write that
+fails (a full disk) is one line and exit status 1; the file keeps only the complete lines
+before it, so every line in it parses.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
+from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_USAGE, report
+
+PROG = "gesture-daemon record"
 HELP = "record hand/pose landmarks from a camera, video or images to a JSONL trace"
 
 
@@ -64,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     from gesture_teleop.daemon.sources import (
         CorruptFrame,
         SourceError,
+        TraceWriteError,
         TraceWriter,
         open_source,
     )
@@ -75,28 +82,46 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             tqdm.write(text, file=sys.stderr)  # above the bar, if there is one
 
-    try:
-        paths = models_from_args(args, need_pose=args.pose)
-    except ModelError as exc:
-        print(f"gesture-daemon record: {exc}", file=sys.stderr)
-        return 2
-    options = {"width": args.width, "height": args.height, "fps": args.fps}
-    if args.source.endswith(".jsonl"):
-        options = {}
-    try:
-        source = open_source(args.source, **options)
-    except SourceError as exc:
-        print(f"gesture-daemon record: {exc}", file=sys.stderr)
-        return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    hands = HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
-    pose = PoseTracker(paths.pose) if args.pose else None
+    is_trace = args.source.endswith(".jsonl")  # a trace is copied: no model needed
+    paths = None
+    if not is_trace:
+        try:
+            paths = models_from_args(args, need_pose=args.pose)
+        except ModelError as exc:
+            return report(exc, PROG, EXIT_USAGE)
+    options = {} if is_trace else {"width": args.width, "height": args.height, "fps": args.fps}
     bad = 0
     status = 0
-    bar = progress_bar(
-        show_bar, total=expected_frames(source, args.max_frames), desc="record", unit="frame"
-    )
-    with source, hands, bar, TraceWriter(args.out) as writer:
+    with contextlib.ExitStack() as stack:
+        try:
+            source = stack.enter_context(open_source(args.source, **options))
+        except SourceError as exc:
+            return report(f"--source: {exc}", PROG, EXIT_USAGE)
+        try:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            writer = stack.enter_context(TraceWriter(args.out))
+        except OSError as exc:
+            reason = exc.strerror or exc
+            return report(f"--out: cannot write {args.out}: {reason}", PROG, EXIT_USAGE)
+        hands = pose = None
+        if paths is not None:
+            try:
+                hands = stack.enter_context(
+                    HandTracker(paths.hand, num_hands=args.num_hands, mirror=args.mirror)
+                )
+                if args.pose:
+                    pose = PoseTracker(paths.pose)
+                    stack.callback(pose.close)
+            except (ValueError, RuntimeError, OSError) as exc:  # MediaPipe: not a valid model
+                return report(f"--hand-model/--pose-model: cannot load: {exc}", PROG, EXIT_USAGE)
+        bar = stack.enter_context(
+            progress_bar(
+                show_bar,
+                total=expected_frames(source, args.max_frames),
+                desc="record",
+                unit="frame",
+            )
+        )
         try:
             while not args.max_frames or writer.count < args.max_frames:
                 try:
@@ -111,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
                 if not isinstance(item, Frame):  # a trace: copy it
                     writer.write(item)
                     continue
+                assert hands is not None
                 t_ms = round(item.t * 1000)
                 height, width = item.image.shape[:2]
                 writer.write(
@@ -128,13 +154,10 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             say("interrupted")
         except SourceError as exc:
-            print(f"gesture-daemon record: {exc}", file=sys.stderr)
-            status = 1
-        finally:
-            if pose:
-                pose.close()
-    say(
-        f"wrote {writer.count} frames to {args.out}"
-        + (f" ({bad} unreadable skipped)" if bad else "")
-    )
+            status = report(f"--source: {exc}", PROG, EXIT_FAILURE)
+        except TraceWriteError as exc:  # a full disk: the file holds only complete lines
+            status = report(f"--out: {exc}", PROG, EXIT_FAILURE)
+    if status == 0:  # after an error, its one line says it all
+        skipped = f" ({bad} unreadable skipped)" if bad else ""
+        say(f"wrote {writer.count} frames to {args.out}{skipped}")
     return status

@@ -16,9 +16,8 @@ import numpy as np
 import pytest
 from gesture_teleop.protocol.messages import BaseVelocity, Heartbeat
 from gesture_teleop.protocol.transports import open_transport
-from gesture_teleop.sim_endpoint.config import EndpointConfig
+from gesture_teleop.sim_endpoint.config import EndpointConfig, ViewConfig
 from gesture_teleop.sim_endpoint.endpoint import Endpoint
-from gesture_teleop.sim_endpoint.view import ViewConfig
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[3]
