@@ -39,7 +39,7 @@ def test_view_frames_mirror_the_world_and_echo_the_heartbeat() -> None:
     frames: list = []
     operator.subscribe_view(frames.append)
     config = EndpointConfig(
-        robot="husky_vx300", view=ViewConfig(rate_hz=10.0, cpu_budget=1.0), watchdog_ms=5000
+        robot="husky_vx300", view=ViewConfig(rate_hz=10.0, cpu_budget=1.0), watchdog_ms=1000
     )
     endpoint = Endpoint(config, robot_side)
     try:
