@@ -1,18 +1,24 @@
 """Temporal debounce of per-frame gestures, one instance per hand.
 
 A new gesture must be seen ``enter_frames`` frames in a row before it becomes the
-output; the current gesture is kept through up to ``exit_frames - 1`` frames of
-anything else and left on the ``exit_frames``-th. Leaving goes to ``NONE`` (never
-straight to another gesture), so a switch Fist -> Palm costs exit + enter frames.
+output. While a gesture is the output, other frames are tolerated:
+
+- a run of ``enter_frames`` frames of another real gesture switches to it **directly**
+  (palm -> fist is a switch, never a detour through ``None``);
+- anything else (``None``, a mix) is held through ``exit_frames - 1`` frames and left to
+  ``NONE`` on the ``exit_frames``-th.
+
+A frame whose raw gesture differs from the output is a *pending change*: the output is
+still the old gesture, but the hand is no longer showing it (``raw_gesture != gesture``
+on the observation). The policies stop following the hand on such a frame (they hold),
+so the old mode never follows the hand while it changes shape.
 
 Latency at 30 fps (33.3 ms per frame), defaults enter=2, exit=3:
-- entering a gesture: (enter_frames - 1) frames late = 33 ms;
-- leaving (the robot stops following the gesture): (exit_frames - 1) frames = 67 ms;
-- switching gestures: (exit_frames + enter_frames - 2) frames = 100 ms.
+- entering a gesture, or switching to another one: (enter_frames - 1) frames = 33 ms;
+- leaving to None (the robot stops following on the first frame already): 67 ms.
 Entering is kept short because gesture onset -> first command must stay under 100 ms
-at 30 fps (issue 7); a one-frame flicker still never engages anything, and the
+at 30 fps (issue 7); a one-frame flicker still never switches anything, and the
 classifier's None class and score threshold reject mid-transition shapes.
-A flicker shorter than ``enter_frames`` never reaches the policy.
 """
 
 from __future__ import annotations
@@ -41,7 +47,7 @@ class DebounceConfig:
         return {
             "enter": (self.enter_frames - 1) * frame,
             "exit": (self.exit_frames - 1) * frame,
-            "switch": (self.exit_frames + self.enter_frames - 2) * frame,
+            "switch": (self.enter_frames - 1) * frame,
         }
 
     def build(self) -> GestureDebouncer:
@@ -59,37 +65,38 @@ class GestureDebouncer:
         """Forget all history (call when the hand is lost or re-acquired)."""
         self.current = Gesture.NONE
         self.current_score = 0.0
-        self._candidate = Gesture.NONE
+        self._candidate = Gesture.NONE  # the run of one raw gesture other than `current`
         self._candidate_count = 0
-        self._away_count = 0
+        self._away_count = 0  # frames in a row whose raw gesture is not `current`
 
     def update(self, raw: Gesture, score: float) -> tuple[Gesture, float]:
         """Feed one frame's classifier output; returns the debounced (gesture, score)."""
         raw = Gesture(raw)
         cfg = self.config
-        if self.current is not Gesture.NONE:
-            if raw is self.current:
-                self._away_count = 0
-                self.current_score = float(score)
-                return self.current, self.current_score
-            self._away_count += 1
-            if self._away_count < cfg.exit_frames:
-                return self.current, self.current_score
-            self.current, self.current_score, self._away_count = Gesture.NONE, 0.0, 0
+        if raw is self.current:
+            self._away_count = 0
             self._candidate, self._candidate_count = Gesture.NONE, 0
-        # currently NONE: count a run of the same raw gesture
+            if raw is Gesture.NONE:
+                return Gesture.NONE, float(score)
+            self.current_score = float(score)
+            return self.current, self.current_score
+        self._away_count += 1
         if raw is Gesture.NONE:
             self._candidate, self._candidate_count = Gesture.NONE, 0
-            return Gesture.NONE, float(score)
-        if raw is self._candidate:
+        elif raw is self._candidate:
             self._candidate_count += 1
         else:
             self._candidate, self._candidate_count = raw, 1
-        if self._candidate_count >= cfg.enter_frames:
+        if self._candidate_count >= cfg.enter_frames:  # entered, or switched directly
             self.current, self.current_score = raw, float(score)
             self._away_count = 0
+            self._candidate, self._candidate_count = Gesture.NONE, 0
             return self.current, self.current_score
-        return Gesture.NONE, 0.0
+        if self.current is not Gesture.NONE and self._away_count >= cfg.exit_frames:
+            self.current, self.current_score = Gesture.NONE, 0.0  # left; a run keeps counting
+        if self.current is Gesture.NONE:
+            return Gesture.NONE, 0.0
+        return self.current, self.current_score  # a pending change: the old gesture, held
 
 
 @dataclass(slots=True)
