@@ -86,13 +86,26 @@ class SourceConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class CameraConfig:
+    # operator: a webcam in front of the operator (their right is the image's left; the
+    # preview is a mirror view); scene: behind/above the operator, looking where they look.
+    # See daemon/perception/operator_frame.py for how this combines with perception.mirror.
+    facing: str = "operator"
+
+    def __post_init__(self) -> None:
+        from gesture_teleop.daemon.perception.operator_frame import FACINGS
+
+        _require(self.facing in FACINGS, "camera.facing", f"must be one of {list(FACINGS)}")
+
+
+@dataclass(frozen=True, slots=True)
 class PerceptionConfig:
     hand_model: str = ""  # empty: the model cache (fetched when missing)
     pose_model: str = ""
     models_dir: str = ""
     model_variant: str = "full"  # full | lite (the cached hand landmarker)
     fetch_models: bool = True  # fetch missing models from PyPI (see `gesture-daemon models`)
-    mirror: bool = False  # True for a selfie (mirrored) camera image
+    mirror: bool = False  # the delivered image is already mirrored (a selfie driver)
     num_hands: int = 2
     # parallel: one landmarker per hand, all run concurrently on the whole frame
     # (daemon/perception/parallel_hands.py); single: MediaPipe's two-hand landmarker
@@ -127,6 +140,7 @@ class PerceptionConfig:
 @dataclass(frozen=True, slots=True)
 class PolicyConfig:
     profile: str = "husky_vx300"
+    preset: str = ""  # a named mapping of the profile ("paper"); empty: the profile's own
     overrides: Mapping[str, Any] = field(default_factory=dict)  # gains/limits, profile keys
 
     def __post_init__(self) -> None:
@@ -180,6 +194,7 @@ class ServiceConfig:
 SECTIONS: dict[str, type] = {
     "transport": TransportConfig,
     "source": SourceConfig,
+    "camera": CameraConfig,
     "perception": PerceptionConfig,
     "policy": PolicyConfig,
     "loop": LoopConfig,
@@ -192,6 +207,7 @@ SECTIONS: dict[str, type] = {
 class DaemonConfig:
     transport: TransportConfig = field(default_factory=TransportConfig)
     source: SourceConfig = field(default_factory=SourceConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)

@@ -1,10 +1,13 @@
-"""The perception stage of the loop: frame -> hands (+ pose) -> One Euro -> MLP -> debounce.
+"""The perception stage of the loop: frame -> hands (+ pose) -> MLP -> One Euro -> debounce
+-> operator frame.
 
 ``Perception(frame)`` returns a :class:`~gesture_teleop.daemon.loop.Perceived` (the
 Observation for the policy plus per-stage times). Image frames go through the MediaPipe
-trackers; trace records (already tracked) skip straight to filtering, so a replayed
-trace exercises the same filter, classifier and debounce as a live camera. The pose
-tracker is built and run only when the profile needs it.
+trackers; trace records (already tracked, raw camera coordinates) skip straight to the
+classifier, so a replayed trace exercises the same classifier, filter, debounce and
+operator frame as a live camera. The classifier sees the tracker's landmarks (the hand's
+shape as tracked this frame); the One Euro filter smooths what the policy follows. The
+pose tracker is built and run only when the profile needs it.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from gesture_teleop.daemon.config import DaemonConfig
 from gesture_teleop.daemon.loop import Perceived
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
+from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
 from gesture_teleop.daemon.perception.types import Frame, Observation
 
 
@@ -28,12 +32,14 @@ class Perception:
         filters: HandFilterBank,
         hands: Any | None = None,
         pose: Any | None = None,
+        frame: OperatorFrame | None = None,
     ) -> None:
         self.classifier = classifier
         self.debouncers = debouncers
         self.filters = filters
         self.hands = hands
         self.pose = pose
+        self.frame = frame or OperatorFrame()
 
     def track(self, item: Frame | Observation) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
@@ -53,10 +59,12 @@ class Perception:
 
     def __call__(self, item: Frame | Observation) -> Perceived:
         begin = time.perf_counter()
-        obs = self.filters.apply(self.track(item))
+        seen = self.track(item)
         tracked = time.perf_counter()
-        raw = self.classifier.classify_batch(obs.hands, obs.image_size)
+        raw = self.classifier.classify_batch(seen.hands, seen.image_size)
+        obs = self.filters.apply(seen)  # one filtered copy per hand, in the same order
         self.debouncers.apply(obs.hands, raw)  # a lost hand re-enters through the debounce
+        obs = self.frame.apply(obs)  # +x = the operator's right, for the policy and preview
         done = time.perf_counter()
         return Perceived(obs, (tracked - begin) * 1e3, (done - tracked) * 1e3)
 
@@ -108,4 +116,10 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
         filters,
         hands=hands,
         pose=pose,
+        frame=operator_frame(config),
     )
+
+
+def operator_frame(config: DaemonConfig) -> OperatorFrame:
+    """``camera.facing`` and ``perception.mirror`` as the operator's frame."""
+    return OperatorFrame(facing=config.camera.facing, mirrored=config.perception.mirror)

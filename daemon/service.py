@@ -47,12 +47,16 @@ def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
     from gesture_teleop.daemon.policy import build_policy
 
     profile, overrides = config.policy.profile, dict(config.policy.overrides)
+    if config.policy.preset:
+        overrides["preset"] = config.policy.preset
     try:
         return build_policy(profile, overrides or None)
     except (ValueError, KeyError, TypeError) as exc:
         key = getattr(exc, "key", "")
         message = getattr(exc, "message", None) or str(exc).strip("'\"")
-        if key:
+        if key == "preset" and config.policy.preset:
+            full = "policy.preset"
+        elif key:
             full = f"policy.overrides.{key}" if overrides else f"policy.{key}"
         else:
             full = "policy.profile" if not overrides else "policy"
@@ -141,13 +145,14 @@ def _run(
     signal_flags: SignalFlags,
 ) -> int:
     from gesture_teleop.daemon.perception.models import ModelError
-    from gesture_teleop.daemon.pipeline import build_perception
+    from gesture_teleop.daemon.pipeline import build_perception, operator_frame
     from gesture_teleop.protocol.transports import open_transport
 
     policy = build_policy_checked(config)
     feed = build_feed(config)
     notifier = Notifier(environ)
     log.info("config: %s", config.path or "(defaults, no file)")
+    log.info("operator frame: %s", operator_frame(config).describe())
     closers: list[Callable[[], None]] = [feed.close]
     try:
         try:
@@ -176,7 +181,10 @@ def _run(
             from gesture_teleop.daemon.preview.server import PreviewServer
 
             preview = PreviewServer(
-                config.preview, profile_name=config.policy.profile, buttons=menu_buttons(policy)
+                config.preview,
+                profile_name=config.policy.profile,
+                buttons=menu_buttons(policy),
+                flip_image=operator_frame(config).flip_x,
             ).start()
             closers.append(preview.close)
             log.info("preview on http://%s:%d/", config.preview.bind, preview.port)
@@ -223,7 +231,7 @@ class Reloader:
     a stop from the old one). A bad one is refused and the old config kept, with the reason
     logged. Transport, source, perception and preview changes need a restart."""
 
-    RESTART_SECTIONS = ("transport", "source", "perception", "preview")
+    RESTART_SECTIONS = ("transport", "source", "camera", "perception", "preview")
 
     def __init__(
         self,

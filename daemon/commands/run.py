@@ -30,9 +30,11 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "model_variant": ("perception", "model_variant"),
     "hand_model": ("perception", "hand_model"),
     "pose_model": ("perception", "pose_model"),
+    "camera_facing": ("camera", "facing"),
     "mirror": ("perception", "mirror"),
     "hand_tracker": ("perception", "hand_tracker"),
     "profile": ("policy", "profile"),
+    "preset": ("policy", "preset"),
     "command_rate": ("loop", "command_rate_hz"),
     "heartbeat_rate": ("loop", "heartbeat_rate_hz"),
     "as_fast_as_possible": ("loop", "as_fast_as_possible"),
@@ -78,10 +80,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="finite sources: process every frame without pacing, then exit",
     )
     group.add_argument(
+        "--camera-facing",
+        choices=("operator", "scene"),
+        help="operator: a webcam in front of you (default; mirror view, your right is your "
+        "right); scene: a camera behind/above you looking where you look",
+    )
+    group.add_argument(
         "--mirror",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="the camera image is mirrored (selfie view)",
+        help="the camera image is already mirrored (a selfie driver): swap hand labels",
     )
     group.add_argument(
         "--hand-tracker",
@@ -90,6 +98,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "single: MediaPipe's own two-hand landmarker",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
+    group.add_argument(
+        "--preset",
+        metavar="NAME",
+        help="a named mapping of the profile: natural (default) or paper (the seed's own "
+        "equations on image axes; docs/POLICIES.md)",
+    )
     group.add_argument(
         "--gain",
         action="append",

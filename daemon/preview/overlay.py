@@ -1,5 +1,15 @@
 """Draw what the operator needs to see on a frame: landmarks, gestures, mode, command,
-menu buttons with dwell progress, fps and latency. Runs only when the preview is on."""
+menu buttons with dwell progress, fps and latency. Runs only when the preview is on.
+
+Everything is drawn in the operator's frame (daemon/perception/operator_frame.py): the
+observation arrives there already, and the camera image is flipped to match when the
+operator's right is the image's left, so a webcam in front of the operator shows a mirror
+view with the menu where their fingertip points.
+
+Text sits in panels (:class:`Panel`): lines with one colour, anchored to a corner. The
+status and command panel is bottom-left (the stretch menu buttons use the top row and the
+bottom-right corner); further panels (the robot's state, issue 14) stack on the right.
+"""
 
 from __future__ import annotations
 
@@ -138,37 +148,71 @@ def command_lines(commands: Commands) -> list[str]:
     return lines
 
 
+@dataclass(frozen=True, slots=True)
+class Panel:
+    """Lines of text on a translucent box. ``anchor``: "bottom-left" (status, commands) or
+    "right" (stacked on the right edge below the menu row, for robot-state panels)."""
+
+    lines: tuple[tuple[str, tuple[int, int, int]], ...]
+    anchor: str = "bottom-left"
+    width: float = 0.72  # fraction of the image width
+
+
+def status_panel(commands: Commands, status: Any) -> Panel:
+    camera = "camera ok" if status.camera_ok else "CAMERA FAULT"
+    header = WHITE if status.camera_ok else RED
+    lines = [
+        (f"{status.profile_name}  mode={commands.mode.mode.name}  {status.state.name}", header),
+        (
+            f"fps {status.fps:.1f}  latency {status.latency_ms:.0f} ms  "
+            f"track {status.track_ms:.0f} ms  {camera}",
+            header,
+        ),
+    ]
+    lines += [(line, (200, 255, 200)) for line in command_lines(commands)]
+    return Panel(tuple(lines))
+
+
+def draw_panel(img: np.ndarray, panel: Panel, top: int | None = None) -> int:
+    """Draw ``panel``; returns the y just below it (for stacking)."""
+    height, width = img.shape[:2]
+    panel_h = 18 * len(panel.lines) + 10
+    panel_w = int(width * panel.width)
+    if panel.anchor == "right":
+        x0, y0 = width - panel_w, int(height * 0.20) if top is None else top
+    else:
+        x0, y0 = 0, height - panel_h
+    overlay = img.copy()
+    cv2.rectangle(overlay, (x0, y0), (x0 + panel_w, y0 + panel_h), (0, 0, 0), -1)
+    cv2.addWeighted(overlay, 0.45, img, 0.55, 0, dst=img)
+    y = y0 + 18
+    for text, color in panel.lines:
+        _text(img, text, (x0 + 8, y), color)
+        y += 18
+    return y0 + panel_h + 4
+
+
 def draw_overlay(
     image: np.ndarray | None,
     obs: Observation,
     commands: Commands,
     status: Any,
     buttons: Sequence[MenuButton] = (),
+    *,
+    flip_image: bool = False,
+    panels: Sequence[Panel] = (),
 ) -> np.ndarray:
-    """A new annotated BGR image (the input frame is not modified)."""
-    img = blank_canvas(obs.image_size) if image is None else image.copy()
+    """A new annotated BGR image (the input frame is not modified). ``obs`` is in the
+    operator's frame; ``flip_image`` mirrors the camera image to match it."""
+    if image is None:
+        img = blank_canvas(obs.image_size)
+    else:
+        img = cv2.flip(image, 1) if flip_image else image.copy()
     if buttons:
         draw_menu(img, buttons, commands)
     draw_hands(img, obs)
-    camera = "camera ok" if status.camera_ok else "CAMERA FAULT"
-    header = [
-        f"{status.profile_name}  mode={commands.mode.mode.name}  {status.state.name}",
-        f"fps {status.fps:.1f}  latency {status.latency_ms:.0f} ms  track {status.track_ms:.0f} ms"
-        f"  {camera}",
-    ]
-    # Bottom-left panel: the stretch menu buttons sit along the top and bottom-right.
-    lines = command_lines(commands)
-    height, width = img.shape[:2]
-    panel_h = 18 * (len(header) + len(lines)) + 10
-    top = height - panel_h
-    overlay = img.copy()
-    cv2.rectangle(overlay, (0, top), (int(width * 0.72), height), (0, 0, 0), -1)
-    cv2.addWeighted(overlay, 0.45, img, 0.55, 0, dst=img)
-    y = top + 18
-    for line in header:
-        _text(img, line, (8, y), WHITE if status.camera_ok else RED)
-        y += 18
-    for line in lines:
-        _text(img, line, (8, y), (200, 255, 200))
-        y += 18
+    draw_panel(img, status_panel(commands, status))
+    top = None
+    for panel in panels:
+        top = draw_panel(img, panel, top) if panel.anchor == "right" else draw_panel(img, panel)
     return img

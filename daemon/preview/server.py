@@ -36,10 +36,12 @@ class PreviewServer:
         *,
         profile_name: str = "",
         buttons: Sequence[MenuButton] = (),
+        flip_image: bool = False,
     ) -> None:
         self.config = config
         self.profile_name = profile_name
         self.buttons = tuple(buttons)
+        self.flip_image = flip_image  # show the operator's frame: a mirror view of a front camera
         self._cond = threading.Condition()
         self._offered: tuple[Any, ...] | None = None
         self._jpeg: bytes = b""
@@ -95,7 +97,14 @@ class PreviewServer:
 
     def _render(self, frame: Any, perceived: Any, commands: Any, status: Any) -> None:
         obs = perceived.observation
-        image = draw_overlay(getattr(frame, "image", None), obs, commands, status, self.buttons)
+        image = draw_overlay(
+            getattr(frame, "image", None),
+            obs,
+            commands,
+            status,
+            self.buttons,
+            flip_image=self.flip_image,
+        )
         ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.config.jpeg_quality])
         if not ok:
             return
@@ -128,6 +137,7 @@ class PreviewServer:
             "hands": hands,
             "command": command_lines(commands),
             "buttons": [b.label for b in self.buttons],
+            "image_flipped": self.flip_image,
         }
         with self._cond:
             self._jpeg = jpeg.tobytes()
