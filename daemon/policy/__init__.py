@@ -7,6 +7,10 @@
 
 ``profile`` is a built-in name (``available_profiles()``) or a path to a TOML file.
 Bad values raise :class:`ConfigError` naming the key.
+
+A profile TOML may define named presets (``[presets.NAME]``: dotted overrides, e.g. the
+``paper`` mapping of each seed); ``preset = "NAME"`` (in the TOML or the overrides) applies
+one beneath the overrides. ``natural`` is the TOML as written.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.policy.config import ConfigError, from_dict, load_toml, merge_overrides
 from gesture_teleop.daemon.policy.profiles import PROFILE_CONFIGS, PROFILE_DIR
 
+NATURAL = "natural"  # the preset that is the profile TOML as written
+
 __all__ = [
     "Commands",
     "ConfigError",
@@ -27,6 +33,7 @@ __all__ = [
     "build_policy",
     "load_profile_config",
     "profile_path",
+    "with_preset",
 ]
 
 
@@ -55,7 +62,7 @@ def load_profile_config(profile: str | Path, overrides: Mapping[str, Any] | None
     whose ``[calibration]`` table (written by ``gesture-daemon calibrate``) replaces the
     profile's calibration.
     """
-    data = merge_overrides(load_toml(profile_path(profile)), overrides)
+    data = with_preset(load_toml(profile_path(profile)), overrides)
     name = data.get("profile")
     if name not in PROFILE_CONFIGS:
         raise ConfigError("profile", f"must name one of {available_profiles()}, got {name!r}")
@@ -66,6 +73,24 @@ def load_profile_config(profile: str | Path, overrides: Mapping[str, Any] | None
             raise ConfigError("calibration_file", f"{calibration_file}: no [calibration] table")
         data["calibration"] = calibration
     return from_dict(PROFILE_CONFIGS[name], data)
+
+
+def with_preset(data: dict[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The profile's data with its chosen preset, then ``overrides``, merged in."""
+    presets = data.pop("presets", {})
+    if not isinstance(presets, dict):
+        raise ConfigError("presets", "must be a table of presets")
+    overrides = dict(overrides or {})
+    name = overrides.pop("preset", data.pop("preset", NATURAL))
+    data.pop("preset", None)
+    if not isinstance(name, str):
+        raise ConfigError("preset", f"must be a preset name, got {name!r}")
+    if name != NATURAL:
+        if name not in presets:
+            known = ", ".join([NATURAL, *presets])
+            raise ConfigError("preset", f"unknown preset {name!r} (this profile has: {known})")
+        data = merge_overrides(data, presets[name])
+    return merge_overrides(data, overrides)
 
 
 def build_policy(profile: str | Path, overrides: Mapping[str, Any] | None = None) -> TeleopPolicy:

@@ -1,43 +1,110 @@
-"""Clutch helpers: gesture onsets and tracked-hand jump rejection.
+"""Clutch helpers: when a hand may engage a mode, and tracked-hand jump rejection.
 
-A mode engages only on a gesture *onset*: the hand was seen in the previous
-frame showing a different gesture (``None`` counts) and now shows this one. A
-hand that appears already showing the gesture does not engage; the operator
-releases and re-forms it. This is what makes re-engagement after a loss
-deliberate, and every onset captures fresh origins, so there is no jump.
+A mode that follows a hand captures the hand's origin H0 when it engages, so where and
+when it engages decides what the robot does next (issue 14, "engagement that cannot
+surprise"). A hand may engage only when it is **settled** (:class:`HandTracks`):
+
+* it has been tracked in each of the last ``settle_frames`` frames: a hand that has just
+  appeared, or come back after a loss, waits;
+* its wrist stayed within ``settle_radius`` (image-height units) of where it is now over
+  those frames: a hand still moving in waits, and H0 is where it comes to rest. The wrist,
+  not the palm centre: closing the fingers moves the knuckles, not the wrist;
+* its gesture is not changing (the debouncer's pending change, ``raw_gesture !=
+  gesture``);
+* it is not blocked: after an e-stop reset, a hand must first show another gesture than
+  the one it showed (or leave the picture).
+
+A hand that is tracked and still therefore engages on the frame its gesture is debounced
+(one debounce frame after the gesture's onset), and a hand that enters already showing
+the gesture engages once it rests, never while it moves in. Every engagement captures
+fresh origins, so nothing jumps.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation
+from gesture_teleop.daemon.perception.types import Handedness, HandObservation
+from gesture_teleop.daemon.policy.config import check
 
-ABSENT = "absent"
+SIDES: tuple[Handedness, Handedness] = ("Left", "Right")
+_PENDING = "pending"  # blocked, the gesture to release not seen yet
 
 
-@dataclass(slots=True)
-class OnsetTracker:
-    """Remembers each side's gesture in the previous frame (or that it was absent)."""
+@dataclass
+class EngageConfig:
+    """When a tracked hand counts as settled (``[safety.engage]`` in every profile)."""
 
-    previous: dict[str, str] = field(default_factory=lambda: {"Left": ABSENT, "Right": ABSENT})
-    current: dict[str, str] = field(default_factory=lambda: {"Left": ABSENT, "Right": ABSENT})
+    settle_frames: int = 4  # tracked in each of the last N frames (4 = 100 ms at 30 fps)
+    settle_radius: float = 0.015  # image-height units the wrist may wander over them
 
-    def update(self, hands: dict[Handedness, HandObservation | None]) -> None:
-        self.previous = dict(self.current)
-        for side in ("Left", "Right"):
+    def __post_init__(self) -> None:
+        check(1 <= self.settle_frames <= 60, "settle_frames", "must be in 1..60")
+        check(0.0 < self.settle_radius <= 0.2, "settle_radius", "must be in (0, 0.2]")
+
+
+def changing(hand: HandObservation) -> bool:
+    """The hand is changing gesture: this frame's raw gesture is not the debounced one."""
+    return hand.raw_gesture != hand.gesture
+
+
+@dataclass
+class HandTracks:
+    """Per operator hand: its recent wrist positions and whether it is blocked."""
+
+    config: EngageConfig = field(default_factory=EngageConfig)
+    wrists: dict[str, deque] = field(default_factory=dict)
+    blocked: dict[str, str | None] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.wrists = {side: deque(maxlen=self.config.settle_frames) for side in SIDES}
+        self.blocked = dict.fromkeys(SIDES)
+
+    def update(self, hands: dict[Handedness, HandObservation | None], aspect: float) -> None:
+        """Once per frame, with the usable hands and the image's width / height."""
+        for side in SIDES:
             hand = hands.get(side)
-            self.current[side] = ABSENT if hand is None else str(hand.gesture)
+            if hand is None:
+                self.wrists[side].clear()
+                self.blocked[side] = None  # leaving the picture releases a block
+                continue
+            wrist = np.array([hand.landmarks[0, 0] * aspect, hand.landmarks[0, 1]], dtype=float)
+            self.wrists[side].append(wrist)
+            if self.blocked[side] == _PENDING:
+                self.blocked[side] = str(hand.gesture)
+            elif self.blocked[side] is not None and str(hand.gesture) != self.blocked[side]:
+                self.blocked[side] = None
 
-    def onset(self, side: Handedness, gesture: Gesture) -> bool:
-        prev = self.previous[side]
-        return self.current[side] == str(gesture) and prev not in (ABSENT, str(gesture))
+    def settled(self, side: Handedness) -> bool:
+        wrists = self.wrists[side]
+        if len(wrists) < self.config.settle_frames:
+            return False
+        now = wrists[-1]
+        return all(float(np.linalg.norm(w - now)) <= self.config.settle_radius for w in wrists)
+
+    def may_engage(self, side: Handedness, hand: HandObservation | None) -> bool:
+        return (
+            hand is not None
+            and not changing(hand)
+            and self.blocked[side] is None
+            and self.settled(side)
+        )
+
+    def forget(self, side: Handedness) -> None:
+        """The hand counts as new (a persistent jump): it has to settle again."""
+        self.wrists[side].clear()
 
     def reset(self) -> None:
-        """Forget history: after a stop or e-stop, even a held gesture needs a fresh onset."""
-        self.previous = {"Left": ABSENT, "Right": ABSENT}
-        self.current = {"Left": ABSENT, "Right": ABSENT}
+        """After a stop: every hand has to settle again."""
+        for side in SIDES:
+            self.wrists[side].clear()
+
+    def block(self) -> None:
+        """After an e-stop reset: every hand has to settle and show another gesture first."""
+        self.reset()
+        self.blocked = dict.fromkeys(SIDES, _PENDING)
 
 
 @dataclass(slots=True)
@@ -76,3 +143,6 @@ class JumpGuard:
         self.last = None
         self.rejections = 0
         self.tripped = False
+
+
+__all__ = ["EngageConfig", "HandTracks", "JumpGuard", "changing"]

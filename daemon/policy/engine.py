@@ -3,7 +3,8 @@
 `ProfilePolicy.step` does what is common to all profiles, in this order:
 
 1. dt from ``obs.t`` (clamped to ``safety.dt_max``; a backwards clock gives 0);
-2. hands with non-finite landmarks are dropped (treated as not seen);
+2. hands with non-finite landmarks are dropped (treated as not seen); the rest update
+   the hand tracks that decide when a hand may engage (policy/clutch.py);
 3. the e-stop gesture (held for its hold time) latches an e-stop;
 4. while e-stopped: base zero (valid), arm/gripper/hand held, mode ESTOP;
 5. otherwise the profile's ``_control`` runs; its result is checked, and a
@@ -28,7 +29,7 @@ from gesture_teleop.daemon.perception.types import (
     Observation,
 )
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
-from gesture_teleop.daemon.policy.clutch import OnsetTracker
+from gesture_teleop.daemon.policy.clutch import EngageConfig, HandTracks
 from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.geometry import finite
 from gesture_teleop.protocol.messages import (
@@ -72,6 +73,7 @@ class SafetyConfig:
     jump_max_rejections: int = 10  # then the hand counts as new: disengage
     min_hand_score: float = 0.5  # tracker handedness confidence to use a hand
     estop: EStopGestureConfig = field(default_factory=EStopGestureConfig)
+    engage: EngageConfig = field(default_factory=EngageConfig)
 
     def __post_init__(self) -> None:
         check_positive(self.dt_max, "dt_max")
@@ -119,7 +121,7 @@ class ProfilePolicy(TeleopPolicy):
 
     def __init__(self, safety: SafetyConfig) -> None:
         self.safety = safety
-        self.onsets = OnsetTracker()
+        self.tracks = HandTracks(safety.engage)
         self.estop_detector = EStopDetector(safety.estop)
         self.estopped = False
         self.t_last: float | None = None
@@ -162,7 +164,8 @@ class ProfilePolicy(TeleopPolicy):
     def step(self, obs: Observation) -> Commands:
         dt = self._advance(obs.t)
         hands = self._usable_hands(obs)
-        self.onsets.update(hands)
+        width, height = obs.image_size
+        self.tracks.update(hands, width / height if height else 1.0)
         if not self.estopped and self.estop_detector.update(obs.t, hands):
             return self.engage_estop(obs.t, int(EStopReason.OPERATOR))
         if self.estopped:
@@ -177,7 +180,7 @@ class ProfilePolicy(TeleopPolicy):
         self._advance(t)
         self._zero_base()
         self._disengage()
-        self.onsets.reset()
+        self.tracks.reset()  # like a loss of every hand: each one settles again
         if not self.estopped:
             self.mode_state = replace(
                 self.mode_state, mode=self._idle_mode(), subsystems=0, dwell_progress=0.0
@@ -190,7 +193,7 @@ class ProfilePolicy(TeleopPolicy):
         self.estopped = True
         self._zero_base()
         self._disengage()
-        self.onsets.reset()
+        self.tracks.reset()
         self.estop_detector.reset()
         message = EStop(engaged=True, reason=EStopReason(reason)) if first else None
         return self._estop_commands(message)
@@ -200,7 +203,7 @@ class ProfilePolicy(TeleopPolicy):
         self.estopped = False
         self._zero_base()
         self._disengage()
-        self.onsets.reset()
+        self.tracks.block()  # a gesture still shown from before must be released first
         self.estop_detector.reset()
         self.mode_state = ModeState(profile=self.profile_id, mode=self._idle_mode())
         commands = self._commands()

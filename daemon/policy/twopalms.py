@@ -32,7 +32,7 @@ from gesture_teleop.daemon.policy.geometry import (
 
 @dataclass
 class TwoPalmsConfig:
-    hold_s: float = 0.5
+    hold_s: float = 0.2  # + one debounce frame: 0.23 s of frames, ~0.29 s end to end
     min_score: float = 0.6
     spread_ratio: float = 0.55  # fingertip-to-palm-centre distance / hand size
     min_separation: float = 0.15  # image height units between the palm centres

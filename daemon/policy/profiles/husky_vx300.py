@@ -1,4 +1,10 @@
-"""husky_vx300: seed 000's gesture table (left fist drives, right hand runs the arm)."""
+"""husky_vx300: seed 000's gesture table (left fist drives, right hand runs the arm).
+
+Hand displacements are in the operator's frame (+x = the operator's own right, y down;
+daemon/perception/operator_frame.py). A mode engages when its hand is settled and shows
+the mode's gesture (policy/clutch.py); on a frame where the hand is changing gesture,
+nothing follows it (every output holds), so the old mode never follows a shape change.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
-from gesture_teleop.daemon.policy.clutch import JumpGuard
+from gesture_teleop.daemon.policy.clutch import JumpGuard, changing
 from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
@@ -30,6 +36,7 @@ from gesture_teleop.protocol.messages import (
 N_JOINTS = len(ARM_JOINT_ORDER["husky_vx300"])
 JOINT_MASK = (1 << N_JOINTS) - 1
 ARM_GESTURES = (Gesture.POINTING_UP, Gesture.FINGER_GUN, Gesture.THUMB_UP)
+GRIPPER_ACTIONS = {Gesture.OPEN_PALM: GripperAction.OPEN, Gesture.CLOSED_FIST: GripperAction.CLOSE}
 MODE_SUBSYSTEM = {
     Gesture.POINTING_UP: Subsystem.LIFT,
     Gesture.FINGER_GUN: Subsystem.ARM,
@@ -198,14 +205,17 @@ class HuskyVx300Policy(ProfilePolicy):
         if not self.drive_engaged:
             self.guards["Left"].reset()
             self.guards["Left"].check(centre)
-            if self.onsets.onset("Left", Gesture.CLOSED_FIST):
+            if self.tracks.may_engage("Left", left):
                 self.drive_engaged = True
                 self.drive_origin = centre
             self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return
+        if changing(left):
+            return  # the fist is changing shape: hold the last command, do not follow
         if not self.guards["Left"].check(centre):
             if self.guards["Left"].tripped:
                 self.drive_engaged = False
+                self.tracks.forget("Left")
                 self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return  # jump rejected: hold the last output
         dx, dy = centre - self.drive_origin
@@ -221,22 +231,26 @@ class HuskyVx300Policy(ProfilePolicy):
         if not guard.check(centre):
             if guard.tripped:
                 self.arm_mode = None
+                self.tracks.forget("Right")
             return  # jump rejected: hold every right-hand output
+        if changing(right):
+            return  # the hand is changing gesture: the old mode stops following it, holds
         gesture = right.gesture
-        if self.onsets.onset("Right", Gesture.OPEN_PALM):
-            self.arm_mode = None  # OpenPalm also resets the hand origin
-            self.last_gripper = Gripper(action=GripperAction.OPEN, opening=1.0, valid=True)
-            return
-        if self.onsets.onset("Right", Gesture.CLOSED_FIST):
-            self.arm_mode = None
-            self.last_gripper = Gripper(action=GripperAction.CLOSE, opening=0.0, valid=True)
+        ready = self.tracks.may_engage("Right", right)
+        if gesture in GRIPPER_ACTIONS:
+            self.arm_mode = None  # OpenPalm (and ClosedFist) also end any arm mode
+            action = GRIPPER_ACTIONS[gesture]
+            held = self.last_gripper
+            if ready and (held is None or not held.valid or held.action != action):
+                opening = 1.0 if action == GripperAction.OPEN else 0.0
+                self.last_gripper = Gripper(action=action, opening=opening, valid=True)
             return
         if gesture not in ARM_GESTURES:
             self.arm_mode = None
             return
         if self.arm_mode != gesture:
-            if not self.onsets.onset("Right", gesture):
-                self.arm_mode = None  # appeared already in the gesture: no engagement
+            if not ready:
+                self.arm_mode = None  # not settled yet (or blocked): no engagement
                 return
             self.arm_mode = gesture
             self.arm_origin = centre

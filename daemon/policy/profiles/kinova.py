@@ -1,11 +1,20 @@
 """kinova_rh8d / kinova_softhand: seed 001 (wrist displacement -> Cartesian EE, angle-mapped
 fingers).
 
-The primary hand engages with an onset of ``engage_gesture`` (default OpenPalm: "show an open
-hand to take control"); that captures its wrist start position, the end-effector origin (the
-held target, ee_home at first) and the wrist-orientation origin. After that any finger shape
-keeps it engaged until the hand is lost. The second hand engages the same way and its
-horizontal displacement drives y.
+Each hand engages on its own when it is settled showing ``engage_gesture`` (default
+OpenPalm: "show an open hand to take control", policy/clutch.py); that captures its wrist
+start position and the end-effector origin of the axes it drives (the held target,
+ee_home at first). After that any finger shape keeps it engaged until it is lost. The
+primary hand also drives the robot hand (fingers, wrist angles from the engage
+orientation).
+
+``arm.axis_map`` says which hand motion drives which end-effector axis, in the operator's
+frame (+x = the operator's own right, daemon/perception/operator_frame.py): inputs
+``primary.right``, ``primary.up``, ``second.right``, ``second.up``, a leading ``-``
+reverses one, ``none`` leaves an axis held. The default is the natural mapping (your
+hand right -> the robot's right, up -> up; the other hand's up -> forward); the seed's
+literal mapping (horizontal -> z, vertical -> x, second horizontal -> y) is the ``paper``
+preset in the profile TOML.
 """
 
 from __future__ import annotations
@@ -16,7 +25,7 @@ from typing import Literal
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
 from gesture_teleop.daemon.policy.clutch import JumpGuard
-from gesture_teleop.daemon.policy.config import check, check_positive, check_range
+from gesture_teleop.daemon.policy.config import ConfigError, check, check_positive, check_range
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.geometry import aspect_scaled
 from gesture_teleop.daemon.policy.limits import clamp, slew, slew_vector
@@ -40,25 +49,72 @@ from gesture_teleop.protocol.messages import (
 Vec3 = tuple[float, float, float]
 
 
+AXES = ("x", "y", "z")
+HANDS = ("primary", "second")
+MOTIONS = ("right", "up")
+
+
+@dataclass(frozen=True, slots=True)
+class AxisSource:
+    """One end-effector axis driven by one hand's motion: ``sign * (right | up)``."""
+
+    hand: str  # "primary" | "second"
+    motion: int  # 0: right (+x of the operator's frame), 1: up (-y)
+    sign: float
+
+    @classmethod
+    def parse(cls, text: str) -> AxisSource | None:
+        """``"-primary.right"`` -> AxisSource("primary", 0, -1.0); ``"none"`` -> None."""
+        text = text.strip()
+        if text == "none":
+            return None
+        sign = -1.0 if text.startswith("-") else 1.0
+        hand, _, motion = text.lstrip("+-").partition(".")
+        if hand not in HANDS or motion not in MOTIONS:
+            raise ValueError(text)
+        return cls(hand, MOTIONS.index(motion), sign)
+
+
 @dataclass
 class KinovaArmConfig:
     ee_home: Vec3 = (0.45, 0.0, 0.30)
-    gain_z_from_image_x: float = 0.5  # z = z0 + gain * Δx   (m per height unit)
-    gain_x_from_image_y: float = -0.5  # x = x0 + gain * Δy  (hand up, Δy < 0 -> x grows)
-    gain_y_from_second_x: float = -0.5  # y = y0 + gain * Δx of the second hand
+    # robot axis (arm base frame: x forward, y left, z up) -> hand motion (operator's frame)
+    axis_map: dict[str, str] = field(
+        default_factory=lambda: {"x": "second.up", "y": "-primary.right", "z": "primary.up"}
+    )
+    gain: Vec3 = (1.0, 1.0, 1.0)  # m of end effector per image-height unit, per axis x, y, z
     workspace_min: Vec3 = (0.25, -0.35, 0.05)
     workspace_max: Vec3 = (0.70, 0.35, 0.60)
     ee_speed: float = 0.25  # m/s
 
     def __post_init__(self) -> None:
-        for key in ("gain_z_from_image_x", "gain_x_from_image_y", "gain_y_from_second_x"):
-            check_range(getattr(self, key), key, -5.0, 5.0)
+        check(set(self.axis_map) == set(AXES), "axis_map", f"must map exactly {list(AXES)}")
+        used: set[tuple[str, int]] = set()
+        for axis in AXES:
+            try:
+                source = AxisSource.parse(self.axis_map[axis])
+            except ValueError:
+                choices = [f"{h}.{m}" for h in HANDS for m in MOTIONS]
+                raise ConfigError(
+                    f"axis_map.{axis}",
+                    f"must be one of {choices}, optionally with a leading '-', or 'none'; "
+                    f"got {self.axis_map[axis]!r}",
+                ) from None
+            if source is not None:
+                key = (source.hand, source.motion)
+                check(key not in used, f"axis_map.{axis}", "drives a second axis with one motion")
+                used.add(key)
+        for i in range(3):
+            check_range(self.gain[i], f"gain[{i}]", 0.0, 5.0)
         check_positive(self.ee_speed, "ee_speed")
         check(self.ee_speed <= 1.0, "ee_speed", "must be <= 1.0 m/s")
         for i in range(3):
             lo, hi = self.workspace_min[i], self.workspace_max[i]
             check(lo < hi, f"workspace_min[{i}]", f"must be below workspace_max[{i}]")
             check(lo <= self.ee_home[i] <= hi, f"ee_home[{i}]", "must lie inside the workspace")
+
+    def sources(self) -> tuple[AxisSource | None, AxisSource | None, AxisSource | None]:
+        return tuple(AxisSource.parse(self.axis_map[axis]) for axis in AXES)  # type: ignore[return-value]
 
 
 @dataclass
@@ -109,20 +165,31 @@ class KinovaPolicy(ProfilePolicy):
             ProfileId.KINOVA_RH8D if config.hand == "rh8d" else ProfileId.KINOVA_SOFTHAND
         )
         self.n_channels = MAX_HAND_CHANNELS if config.hand == "rh8d" else 1
-        self.primary: Handedness = config.primary_hand
-        self.second: Handedness = "Left" if self.primary == "Right" else "Right"
+        self.sides: dict[str, Handedness] = {
+            "primary": config.primary_hand,
+            "second": "Left" if config.primary_hand == "Right" else "Right",
+        }
+        self.primary: Handedness = self.sides["primary"]
+        self.second: Handedness = self.sides["second"]
+        self.sources = config.arm.sources()
         self.ee = np.array(config.arm.ee_home, dtype=float)  # held EE target
         self.channels = np.zeros(MAX_HAND_CHANNELS)  # held hand command
-        self.engaged = False
-        self.second_engaged = False
-        self.origin_hand = np.zeros(2)
-        self.origin_second = 0.0
-        self.origin_ee = self.ee.copy()
+        self.engaged_hands: dict[str, bool] = dict.fromkeys(HANDS, False)
+        self.origin_hand: dict[str, np.ndarray] = {h: np.zeros(2) for h in HANDS}
+        self.origin_ee = self.ee.copy()  # per axis: the EE when its hand engaged
         self.origin_wrist = (0.0, 0.0)
         self.origin_channels = np.zeros(2)
         guard = (config.safety.jump_threshold, config.safety.jump_max_rejections)
         self.guards = {"Left": JumpGuard(*guard), "Right": JumpGuard(*guard)}
         super().__init__(config.safety)
+
+    @property
+    def engaged(self) -> bool:
+        return self.engaged_hands["primary"]
+
+    @property
+    def second_engaged(self) -> bool:
+        return self.engaged_hands["second"]
 
     def _initial_arm(self) -> ArmTarget:
         return ArmTarget(mode=ArmMode.CARTESIAN, ee_position=tuple(self.ee), valid=False)
@@ -133,71 +200,61 @@ class KinovaPolicy(ProfilePolicy):
     def _control(
         self, obs: Observation, hands: dict[Handedness, HandObservation | None], dt: float
     ) -> None:
-        primary, second = hands[self.primary], hands[self.second]
-        wrist = self._wrist(obs, primary)
-        if primary is None or (wrist is not None and not self._guard(self.primary, wrist)):
-            if primary is None:
-                self._disengage()
-            self._publish_mode()
-            return  # lost (or a rejected jump): arm and hand hold
-        if not self.engaged:
-            if self.onsets.onset(self.primary, self.config.engage_gesture):
-                self.engaged = True
-                self.origin_hand = wrist
-                self.origin_ee = self.ee.copy()
-                points = hand_points(primary, obs.image_size)
-                self.origin_wrist = wrist_angles(points)
-                self.origin_channels = self.channels[5:7].copy()
-            else:
-                self._publish_mode()
-                return
-        self._second_hand(obs, second)
-        self._arm(wrist, obs, second, dt)
-        self._fingers(obs, primary, dt)
+        wrists = {h: self._follow(h, obs, hands[self.sides[h]]) for h in HANDS}
+        if any(w is not None for w in wrists.values()):
+            self._arm(wrists, dt)
+        primary = hands[self.primary]
+        if wrists["primary"] is not None and primary is not None:
+            self._fingers(obs, primary, dt)
         self._publish_mode()
 
-    def _wrist(self, obs: Observation, hand: HandObservation | None) -> np.ndarray | None:
-        if hand is None:
-            return None
+    def _wrist(self, obs: Observation, hand: HandObservation) -> np.ndarray:
         return aspect_scaled(hand.landmarks, obs.image_size)[0, :2]
 
-    def _guard(self, side: Handedness, point: np.ndarray) -> bool:
+    def _follow(
+        self, which: str, obs: Observation, hand: HandObservation | None
+    ) -> np.ndarray | None:
+        """This hand's wrist when it drives its axes this frame, else None (they hold).
+        Each hand engages, holds and disengages on its own."""
+        side = self.sides[which]
+        if hand is None:
+            self._release(which)
+            self.guards[side].reset()
+            return None
+        wrist = self._wrist(obs, hand)
         guard = self.guards[side]
-        if guard.check(point):
-            return True
-        if guard.tripped:
-            if side == self.primary:
-                self._disengage()
-            else:
-                self.second_engaged = False
-        return False
+        if not guard.check(wrist):
+            if guard.tripped:  # a persistent jump is a new hand: settle and engage again
+                self._release(which)
+                self.tracks.forget(side)
+            return None
+        if not self.engaged_hands[which]:
+            if hand.gesture != self.config.engage_gesture or not self.tracks.may_engage(side, hand):
+                return None
+            self.engaged_hands[which] = True
+            self.origin_hand[which] = wrist
+            for axis, source in enumerate(self.sources):
+                if source is not None and source.hand == which:
+                    self.origin_ee[axis] = self.ee[axis]
+            if which == "primary":
+                points = hand_points(hand, obs.image_size)
+                self.origin_wrist = wrist_angles(points)
+                self.origin_channels = self.channels[5:7].copy()
+        return wrist
 
-    def _second_hand(self, obs: Observation, second: HandObservation | None) -> None:
-        if second is None:
-            self.second_engaged = False
-            self.guards[self.second].reset()
-            return
-        x = self._wrist(obs, second)
-        assert x is not None
-        if not self._guard(self.second, x):
-            return
-        if not self.second_engaged and self.onsets.onset(self.second, self.config.engage_gesture):
-            self.second_engaged = True
-            self.origin_second = float(x[0])
-            self.origin_ee[1] = self.ee[1]
+    def _release(self, which: str) -> None:
+        self.engaged_hands[which] = False
 
-    def _arm(
-        self, wrist: np.ndarray, obs: Observation, second: HandObservation | None, dt: float
-    ) -> None:
+    def _arm(self, wrists: dict[str, np.ndarray | None], dt: float) -> None:
         arm = self.config.arm
-        dx, dy = wrist - self.origin_hand
-        target = self.ee.copy()
-        target[0] = self.origin_ee[0] + arm.gain_x_from_image_y * dy
-        target[2] = self.origin_ee[2] + arm.gain_z_from_image_x * dx
-        if self.second_engaged and second is not None:
-            sx = self._wrist(obs, second)
-            assert sx is not None
-            target[1] = self.origin_ee[1] + arm.gain_y_from_second_x * (sx[0] - self.origin_second)
+        target = self.ee.copy()  # axes whose hand does not drive this frame hold
+        for axis, source in enumerate(self.sources):
+            wrist = None if source is None else wrists[source.hand]
+            if source is None or wrist is None:
+                continue
+            delta = wrist - self.origin_hand[source.hand]
+            motion = float(delta[0]) if source.motion == 0 else float(-delta[1])
+            target[axis] = self.origin_ee[axis] + source.sign * arm.gain[axis] * motion
         target = np.clip(target, arm.workspace_min, arm.workspace_max)
         self.ee = np.array(slew_vector(self.ee, target, arm.ee_speed, dt))
         self.last_arm = ArmTarget(
@@ -233,19 +290,21 @@ class KinovaPolicy(ProfilePolicy):
 
     def _publish_mode(self) -> None:
         subsystems = 0
+        if any(self.engaged_hands.values()):
+            subsystems = Subsystem.ARM
         if self.engaged:
-            subsystems = Subsystem.ARM | Subsystem.HAND
+            subsystems |= Subsystem.HAND
             if self.n_channels > 1:
                 subsystems |= Subsystem.WRIST
         self.mode_state = replace(
             self.mode_state,
-            mode=TeleopMode.ACTIVE if self.engaged else TeleopMode.IDLE,
+            mode=TeleopMode.ACTIVE if subsystems else TeleopMode.IDLE,
             subsystems=int(subsystems),
         )
 
     def _disengage(self) -> None:
-        self.engaged = False
-        self.second_engaged = False
+        for which in HANDS:
+            self._release(which)
         for guard in self.guards.values():
             guard.reset()
 

@@ -3,8 +3,10 @@
 Absolute mappings (fingertip offset, wrist height, elbow angle, pinch) have no origin to
 capture, so they re-engage by *pickup* (soft takeover): after activation or a loss, a mode
 only takes control once the operator's measurement agrees with the held output (fingertip
-inside the base deadzone; lift/extension level within ``pickup_levels`` of the held level;
-pinch state equal to the held gripper state). Nothing jumps.
+inside the base deadzone, on a settled hand (policy/clutch.py); lift/extension level within
+``pickup_levels`` of the held level; pinch state equal to the held gripper state). Nothing
+jumps. Coordinates are in the operator's frame (+x = their own right, the preview's mirror
+view), so the menu buttons are where the operator sees them.
 """
 
 from __future__ import annotations
@@ -319,7 +321,9 @@ class StretchPolicy(ProfilePolicy):
         dx = float(pointer.landmarks[8, 0]) - 0.5
         up = 0.5 - float(pointer.landmarks[8, 1])
         if not self.picked.get(Subsystem.BASE):
-            self.picked[Subsystem.BASE] = abs(dx) <= cfg.deadzone and abs(up) <= cfg.deadzone
+            inside = abs(dx) <= cfg.deadzone and abs(up) <= cfg.deadzone
+            # a fingertip passing through the centre on its way elsewhere never picks up
+            self.picked[Subsystem.BASE] = inside and self.tracks.settled(pointer.handedness)
             self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return
         self.last_base = cfg.command(dx, up, previous, dt)

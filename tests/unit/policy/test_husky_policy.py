@@ -1,4 +1,7 @@
-"""husky_vx300 against seed 000's Table I and Eqs. (1)-(2), driven by scripted traces."""
+"""husky_vx300 against seed 000's Table I and Eqs. (1)-(2), driven by scripted traces.
+
+Coordinates given to the policy are in the operator's frame (+x = the operator's right);
+the daemon turns camera images into it (tests/integration/operator/ drive the daemon)."""
 
 from __future__ import annotations
 
@@ -18,7 +21,7 @@ START = (0.30, 0.55)
 def drive_trace(to, fps=30.0, hold=0.3):
     trace = Trace(fps=fps)
     trace.hold(0.2, left=spec(G.NONE, START))
-    trace.hold(0.2, left=spec(G.CLOSED_FIST, START))  # onset: H0 captured
+    trace.hold(0.2, left=spec(G.CLOSED_FIST, START))  # a settled hand: H0 captured
     trace.move(1.0, left=spec(G.CLOSED_FIST, START, to))
     trace.hold(hold, left=spec(G.CLOSED_FIST, to))
     return trace
@@ -44,21 +47,29 @@ def test_left_fist_drives_base_eq1(to, sign_v, sign_w):
     assert commands.mode.mode == TeleopMode.ACTIVE and commands.mode.subsystems & Subsystem.BASE
 
 
-def test_fist_already_closed_does_not_engage_and_loss_zeroes_next_frame():
+def test_a_fist_moving_in_never_engages_and_loss_zeroes_next_frame():
     policy = fresh("husky_vx300")
     trace = Trace()
-    trace.move(0.5, left=spec(G.CLOSED_FIST, START, (0.3, 0.4)))  # appears closed: no onset
+    trace.move(0.5, left=spec(G.CLOSED_FIST, START, (0.3, 0.4)))  # appears closed, moving
     out = run(policy, trace)
     assert all(c.base.v == 0.0 and c.base.omega == 0.0 for _, c in out)
+    assert all(c.mode.mode == TeleopMode.IDLE for _, c in out)
     policy = fresh("husky_vx300")
     trace = drive_trace((0.30, 0.45))
     trace.nothing(0.1)  # hand lost
-    trace.hold(0.3, left=spec(G.CLOSED_FIST, (0.30, 0.30)))  # back, still a fist: no drive
+    trace.hold(0.3, left=spec(G.CLOSED_FIST, (0.30, 0.30)))  # back, still a fist, at rest
+    trace.move(0.3, left=spec(G.CLOSED_FIST, (0.30, 0.30), (0.30, 0.25)))  # then up a little
     out = run(policy, trace)
     n_drive = len(drive_trace((0.30, 0.45)).observations())
     assert out[n_drive - 1][1].base.v > 0.2
     assert out[n_drive][1].base.v == 0.0 and out[n_drive][1].base.valid  # the very next frame
-    assert all(c.base.v == 0.0 for _, c in out[n_drive:])
+    back = n_drive + 3
+    rest = out[back : back + 9]
+    assert all(c.base.v == 0.0 for _, c in rest)  # re-engages where it rests: no drive
+    engaged = [i for i, (_, c) in enumerate(rest) if c.mode.subsystems & Subsystem.BASE]
+    assert engaged and engaged[0] == policy.config.safety.engage.settle_frames - 1
+    cfg = policy.config.base
+    assert out[-1][1].base.v == pytest.approx(cfg.gain_v * shrink(0.05 * 8 / 9, cfg.deadzone))
 
 
 def test_reclutch_captures_a_fresh_origin_without_jump():

@@ -46,9 +46,15 @@ def test_estop_gesture_latches_until_an_explicit_reset():
     assert reset.estop is not None and reset.estop.engaged is False
     assert reset.mode.mode == TeleopMode.IDLE and reset.arm == latched[0]
     trace = Trace(t0=5.1)
-    trace.move(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.2), (0.3, 0.1)))  # still a fist: no onset
-    assert all(c.base.v == 0.0 for _, c in run(policy, trace))
+    trace.hold(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.2)))  # still the fist, settled: blocked
+    trace.move(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.2), (0.3, 0.1)))
+    assert all(c.base.v == 0.0 and not c.mode.subsystems for _, c in run(policy, trace))
     assert held_arm.valid
+    trace = Trace(t0=6.2)  # released and formed again: engages, drives
+    trace.hold(0.2, left=spec(G.NONE, (0.3, 0.1)))
+    trace.hold(0.2, left=spec(G.CLOSED_FIST, (0.3, 0.1)))
+    trace.move(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.1), (0.3, 0.02)))
+    assert run(policy, trace)[-1][1].base.v > 0.1
 
 
 @pytest.mark.parametrize("profile", PROFILES)
@@ -71,15 +77,19 @@ def test_engage_estop_api_and_stop(profile):
     assert stopped.base is None or (stopped.base.v == 0.0 and stopped.base.valid)
 
 
-def test_stop_zeroes_the_base_holds_the_arm_and_needs_a_fresh_onset():
+def test_stop_zeroes_the_base_holds_the_arm_and_the_hand_must_settle_again():
     policy = fresh("husky_vx300")
     out = run(policy, driving(Trace()))
     arm = out[-1][1].arm
     stopped = policy.stop(1.0)
     assert stopped.base.v == 0.0 and stopped.base.valid and stopped.arm == arm
     trace = Trace(t0=1.1)
-    trace.move(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.4), (0.3, 0.3)))
-    assert all(c.base.v == 0.0 for _, c in run(policy, trace))
+    trace.move(0.5, left=spec(G.CLOSED_FIST, (0.3, 0.4), (0.3, 0.3)))  # moving: never engages
+    assert all(c.base.v == 0.0 and not c.mode.subsystems for _, c in run(policy, trace))
+    trace = Trace(t0=1.7)  # at rest: engages there, with a fresh origin
+    trace.hold(0.3, left=spec(G.CLOSED_FIST, (0.3, 0.3)))
+    out = run(policy, trace)
+    assert all(c.base.v == 0.0 for _, c in out) and out[-1][1].mode.subsystems
 
 
 @pytest.mark.parametrize("profile", PROFILES)

@@ -94,8 +94,20 @@ def test_toggle_continue_and_nothing_selected():
 
 def active_base_trace() -> Trace:
     trace = select(Trace(), "base")
-    trace.move(0.5, right=tip(BUTTON_CENTRES["continue"], OUTSIDE))  # through: pickup at centre
+    trace.move(0.5, right=tip(BUTTON_CENTRES["continue"], OUTSIDE))  # to the centre ...
+    trace.hold(0.2, right=tip(OUTSIDE))  # ... and rest there: the base picks up (settled)
     return trace
+
+
+def test_a_fingertip_passing_through_the_centre_does_not_pick_up():
+    """Issue 14: the base took over from a fingertip sweeping through its deadzone, so the
+    sweep went on driving. It picks up only a hand at rest inside the deadzone."""
+    policy = fresh("stretch")
+    trace = select(Trace(), "base")
+    trace.move(0.5, right=tip(BUTTON_CENTRES["continue"], OUTSIDE))
+    trace.move(0.5, right=tip(OUTSIDE, (0.5, 0.2)))  # straight on, up: would drive forward
+    trace.hold(0.5, right=tip((0.5, 0.2)))
+    assert all(c.base.v == 0.0 and c.base.omega == 0.0 for _, c in run(policy, trace))
 
 
 @pytest.mark.parametrize("to", [(0.5, 0.25), (0.5, 0.8), (0.75, 0.5), (0.3, 0.4)])
@@ -217,8 +229,10 @@ def test_two_palms_quit_after_the_hold_time():
     out = run(policy, trace)
     assert out[n - 1][1].base.v > 0
     t_start = out[n][0].t
+    hold_s = policy.config.quit.hold_s
+    assert hold_s == pytest.approx(0.2)  # seed 002 quits in 0.29 s (issue 14)
     for obs, commands in out[n:]:
-        if obs.t - t_start < 0.5 - 1e-6:
+        if obs.t - t_start < hold_s - 1e-6:
             assert commands.mode.mode == TeleopMode.ACTIVE
         else:
             assert commands.mode.mode == TeleopMode.MENU
