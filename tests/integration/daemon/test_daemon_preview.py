@@ -77,9 +77,11 @@ def mjpeg_frames(url: str, count: int) -> list[np.ndarray]:
 def test_preview_page_in_headless_chromium(start_daemon, tmp_path: Path) -> None:
     trace = Trace(fps=30)
     # The index tip rests on the stretch menu's "lift" button for longer than the 2 s dwell.
-    trace.move(2.6, right=HandSpec(Gesture.POINTING_UP, (0.355, 0.35), to=(0.365, 0.35)))
-    trace.move(2.0, right=HandSpec(Gesture.POINTING_UP, (0.3, 0.35), to=(0.5, 0.5)),
-               left=HandSpec(Gesture.OPEN_PALM, (0.75, 0.55)))  # fmt: skip
+    # The camera faces the operator (the default): the preview is a mirror view, so "lift"
+    # (x 0.26-0.46 as the operator sees it) is at camera x 0.54-0.74 in the raw trace.
+    trace.move(2.6, right=HandSpec(Gesture.POINTING_UP, (0.645, 0.35), to=(0.635, 0.35)))
+    trace.move(2.0, right=HandSpec(Gesture.POINTING_UP, (0.7, 0.35), to=(0.5, 0.5)),
+               left=HandSpec(Gesture.OPEN_PALM, (0.25, 0.55)))  # fmt: skip
     path = trace.write_jsonl(tmp_path / "stretch.jsonl")
     port = free_port()
     daemon = start_daemon(
@@ -102,6 +104,7 @@ def test_preview_page_in_headless_chromium(start_daemon, tmp_path: Path) -> None
         time.sleep(0.1)
     assert any(st["hover_button"] == 1 and 0 < st["dwell_progress"] < 1 for st in seen)
     assert any(st["selected"] & 2 for st in seen), seen[-1]
+    assert seen[-1]["image_flipped"] is True
 
     shot = tmp_path / "preview.png"
     result = chromium(
