@@ -11,6 +11,7 @@ SCENES: dict[str, str] = {
     "floor": "gesture_teleop.sim_endpoint.scenes.floor:FloorScene",
     "cubes": "gesture_teleop.sim_endpoint.scenes.cubes:CubesScene",
     "tray": "gesture_teleop.sim_endpoint.scenes.tray:TrayScene",
+    "tray_orange": "gesture_teleop.sim_endpoint.scenes.tray:TrayOrangeScene",
 }
 
 # The seeds' task for each robot.

@@ -1,5 +1,8 @@
 """`tray`: an orange, a can and a meat can on a table, to be put in a tray (seed 001,
-SoftHand). Positions are in the arm base frame (see cubes.py for the table)."""
+SoftHand). Positions are in the arm base frame (see cubes.py for the table).
+
+`tray_orange`: the same table, the task is the orange alone (the demo's one pick and place).
+"""
 
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ MEAT_SIZE, MEAT_MASS, MEAT_XY = (0.05, 0.10, 0.08), 0.15, (0.36, 0.05)
 
 class TrayScene(Scene):
     name = "tray"
+    goal: tuple[str, ...] = ("orange", "can", "meat_can")  # objects that must end in the tray
 
     def __init__(self) -> None:
         self.table: int | None = None
@@ -89,12 +93,12 @@ class TrayScene(Scene):
         )
 
     def success(self, client: int) -> bool:
-        """Every object's centre inside the tray, resting, and touching only the tray or
-        the other objects (not held by the hand)."""
+        """Every goal object's centre inside the tray, resting, and touching only the tray
+        or the other objects (not held by the hand)."""
         if not self.objects:
             return False
         allowed = {self.tray, *self.objects.values()}
-        for body in self.objects.values():
+        for body in (self.objects[name] for name in self.goal):
             if not self.in_tray(client, body):
                 return False
             contacts = p.getContactPoints(bodyA=body, physicsClientId=client)
@@ -106,4 +110,9 @@ class TrayScene(Scene):
         return CameraSpec(target=to_world((0.42, 0.08, 0.15)), distance=1.35, yaw=50.0, pitch=-38.0)
 
 
-__all__ = ["ARM_BASE", "TrayScene"]
+class TrayOrangeScene(TrayScene):
+    name = "tray_orange"
+    goal = ("orange",)
+
+
+__all__ = ["ARM_BASE", "TrayOrangeScene", "TrayScene"]

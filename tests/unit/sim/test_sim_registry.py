@@ -11,7 +11,7 @@ from gesture_teleop.sim_endpoint.scenes.base import CameraSpec, Scene
 
 def test_registries_name_every_robot_and_scene():
     assert set(ROBOTS) == {"husky_vx300", "stretch", "kinova_rh8d", "kinova_softhand"}
-    assert set(SCENES) == {"floor", "cubes", "tray"}
+    assert set(SCENES) == {"floor", "cubes", "tray", "tray_orange"}
     assert set(DEFAULT_SCENE) == set(ROBOTS)
     assert set(DEFAULT_SCENE.values()) <= set(SCENES)
 

@@ -467,3 +467,23 @@ def test_same_commands_give_the_same_motion_bit_for_bit():
         finally:
             w.close()
     assert finals[0] == finals[1]
+
+
+def test_tray_orange_is_done_with_the_orange_alone_in_the_tray():
+    """The demo's task (scene tray_orange): the orange resting in the tray is success there,
+    while the tray scene still wants all three objects."""
+    from gesture_teleop.sim_endpoint.scenes.cubes import to_world
+    from gesture_teleop.sim_endpoint.scenes.tray import TRAY_XY, TrayOrangeScene
+
+    for scene, done in ((TrayOrangeScene(), True), (TrayScene(), False)):
+        world = World(make_robot("kinova_softhand"), scene)
+        try:
+            assert not world.task_success()
+            inside = to_world((*TRAY_XY, 0.06))
+            p.resetBasePositionAndOrientation(
+                scene.objects["orange"], inside, (0, 0, 0, 1), physicsClientId=world.client
+            )
+            run(world, 1.5)  # it drops in and comes to rest
+            assert world.task_success() is done, scene.name
+        finally:
+            world.close()
