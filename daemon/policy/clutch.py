@@ -1,23 +1,25 @@
 """Clutch helpers: when a hand may engage a mode, and tracked-hand jump rejection.
 
-A mode that follows a hand captures the hand's origin H0 when it engages, so where and
-when it engages decides what the robot does next (issue 14, "engagement that cannot
-surprise"). A hand may engage only when it is **settled** (:class:`HandTracks`):
+A mode that follows a hand captures the hand's origin H0, so where and when that happens
+decides what the robot does next (issue 14, "engagement that cannot surprise").
+:class:`HandTracks` keeps, per operator hand, its recent wrist positions:
 
-* it has been tracked in each of the last ``settle_frames`` frames: a hand that has just
-  appeared, or come back after a loss, waits;
-* its wrist stayed within ``settle_radius`` (image-height units) of where it is now over
-  those frames: a hand still moving in waits, and H0 is where it comes to rest. The wrist,
-  not the palm centre: closing the fingers moves the knuckles, not the wrist;
-* its gesture is not changing (the debouncer's pending change, ``raw_gesture !=
-  gesture``);
-* it is not blocked: after an e-stop reset, a hand must first show another gesture than
-  the one it showed (or leave the picture).
+* **settled**: tracked in each of the last ``settle_frames`` frames, the wrist within
+  ``settle_radius`` (image-height units) of where it is now over them. The wrist, not the
+  palm centre: closing the fingers moves the knuckles, not the wrist.
+* **armed**: the hand has been settled at least once since it appeared. A hand that has
+  just appeared, or come back after a loss, is not armed until it rests: it never engages
+  anything while it is still moving in.
+* **blocked**: after an e-stop reset, a hand must first show another gesture than the one
+  it showed (or leave the picture).
 
-A hand that is tracked and still therefore engages on the frame its gesture is debounced
-(one debounce frame after the gesture's onset), and a hand that enters already showing
-the gesture engages once it rests, never while it moves in. Every engagement captures
-fresh origins, so nothing jumps.
+A hand *may engage* when it is armed, not blocked and not changing gesture (the
+debouncer's pending change, ``raw_gesture != gesture``). A mode that follows the hand then
+captures H0 only once the hand is settled: until then it holds its output and keeps H0 at
+the hand (:class:`Anchor`), so a switch made while the hand moves, or while the tracker's
+landmarks are still moving to the new shape, moves nothing; motion is followed from where
+the hand comes to rest. A discrete command (gripper open/close) acts as soon as the hand
+may engage, one debounce frame after the gesture's onset.
 """
 
 from __future__ import annotations
@@ -56,10 +58,12 @@ class HandTracks:
 
     config: EngageConfig = field(default_factory=EngageConfig)
     wrists: dict[str, deque] = field(default_factory=dict)
+    armed: dict[str, bool] = field(default_factory=dict)
     blocked: dict[str, str | None] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.wrists = {side: deque(maxlen=self.config.settle_frames) for side in SIDES}
+        self.armed = dict.fromkeys(SIDES, False)
         self.blocked = dict.fromkeys(SIDES)
 
     def update(self, hands: dict[Handedness, HandObservation | None], aspect: float) -> None:
@@ -67,11 +71,12 @@ class HandTracks:
         for side in SIDES:
             hand = hands.get(side)
             if hand is None:
-                self.wrists[side].clear()
+                self.forget(side)
                 self.blocked[side] = None  # leaving the picture releases a block
                 continue
             wrist = np.array([hand.landmarks[0, 0] * aspect, hand.landmarks[0, 1]], dtype=float)
             self.wrists[side].append(wrist)
+            self.armed[side] = self.armed[side] or self.settled(side)
             if self.blocked[side] == _PENDING:
                 self.blocked[side] = str(hand.gesture)
             elif self.blocked[side] is not None and str(hand.gesture) != self.blocked[side]:
@@ -89,22 +94,41 @@ class HandTracks:
             hand is not None
             and not changing(hand)
             and self.blocked[side] is None
-            and self.settled(side)
+            and self.armed[side]
         )
 
     def forget(self, side: Handedness) -> None:
-        """The hand counts as new (a persistent jump): it has to settle again."""
+        """The hand counts as new (lost, or a persistent jump): it has to settle again."""
         self.wrists[side].clear()
+        self.armed[side] = False
 
     def reset(self) -> None:
         """After a stop: every hand has to settle again."""
         for side in SIDES:
-            self.wrists[side].clear()
+            self.forget(side)
 
     def block(self) -> None:
         """After an e-stop reset: every hand has to settle and show another gesture first."""
         self.reset()
         self.blocked = dict.fromkeys(SIDES, _PENDING)
+
+
+@dataclass(slots=True)
+class Anchor:
+    """A following mode's origin: H0 stays at the hand (and the output holds) until the hand
+    is settled, then it is fixed and motion is followed from there."""
+
+    following: bool = False
+
+    def update(self, settled: bool) -> bool:
+        """True when the mode follows the hand this frame; False: re-capture the origin."""
+        if not self.following and settled:
+            self.following = True
+            return False  # the origin is taken on the frame the hand is found at rest
+        return self.following
+
+    def reset(self) -> None:
+        self.following = False
 
 
 @dataclass(slots=True)
@@ -145,4 +169,4 @@ class JumpGuard:
         self.tripped = False
 
 
-__all__ = ["EngageConfig", "HandTracks", "JumpGuard", "changing"]
+__all__ = ["Anchor", "EngageConfig", "HandTracks", "JumpGuard", "changing"]

@@ -1,9 +1,10 @@
 """husky_vx300: seed 000's gesture table (left fist drives, right hand runs the arm).
 
 Hand displacements are in the operator's frame (+x = the operator's own right, y down;
-daemon/perception/operator_frame.py). A mode engages when its hand is settled and shows
-the mode's gesture (policy/clutch.py); on a frame where the hand is changing gesture,
-nothing follows it (every output holds), so the old mode never follows a shape change.
+daemon/perception/operator_frame.py). A mode engages when its hand may engage and shows
+the mode's gesture, and follows the hand from where it is settled (policy/clutch.py); on a
+frame where the hand is changing gesture nothing follows it (every output holds), so the
+old mode never follows a shape change.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
-from gesture_teleop.daemon.policy.clutch import JumpGuard, changing
+from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard, changing
 from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
@@ -144,8 +145,10 @@ class HuskyVx300Policy(ProfilePolicy):
         self.has_target = False
         self.drive_engaged = False
         self.drive_origin = np.zeros(2)
+        self.drive_anchor = Anchor()
         self.arm_mode: Gesture | None = None
         self.arm_origin = np.zeros(2)
+        self.arm_anchor = Anchor()
         self.q0 = self.q.copy()
         self.p0 = (0.0, 0.0)
         self.p_cmd = (0.0, 0.0)
@@ -207,6 +210,7 @@ class HuskyVx300Policy(ProfilePolicy):
             self.guards["Left"].check(centre)
             if self.tracks.may_engage("Left", left):
                 self.drive_engaged = True
+                self.drive_anchor.reset()
                 self.drive_origin = centre
             self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return
@@ -218,6 +222,10 @@ class HuskyVx300Policy(ProfilePolicy):
                 self.tracks.forget("Left")
                 self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return  # jump rejected: hold the last output
+        if not self.drive_anchor.update(self.tracks.settled("Left")):
+            self.drive_origin = centre  # H0 stays at the hand until it rests
+            self.last_base = BaseVelocity(0.0, 0.0, valid=True)
+            return
         dx, dy = centre - self.drive_origin
         self.last_base = base.command(float(dx), float(-dy), previous, dt)
 
@@ -250,10 +258,12 @@ class HuskyVx300Policy(ProfilePolicy):
             return
         if self.arm_mode != gesture:
             if not ready:
-                self.arm_mode = None  # not settled yet (or blocked): no engagement
+                self.arm_mode = None  # not armed yet (or blocked): no engagement
                 return
             self.arm_mode = gesture
-            self.arm_origin = centre
+            self.arm_anchor.reset()
+        if not self.arm_anchor.update(self.tracks.settled("Right")):
+            self.arm_origin = centre  # origins stay at the hand (and the arm holds) until it rests
             self.q0 = self.q.copy()
             self.p0 = self.ik.forward(self.q0[1], self.q0[2])
             self.p_cmd = self.p0

@@ -1,11 +1,11 @@
 """kinova_rh8d / kinova_softhand: seed 001 (wrist displacement -> Cartesian EE, angle-mapped
 fingers).
 
-Each hand engages on its own when it is settled showing ``engage_gesture`` (default
-OpenPalm: "show an open hand to take control", policy/clutch.py); that captures its wrist
-start position and the end-effector origin of the axes it drives (the held target,
-ee_home at first). After that any finger shape keeps it engaged until it is lost. The
-primary hand also drives the robot hand (fingers, wrist angles from the engage
+Each hand engages on its own when it may engage showing ``engage_gesture`` (default
+OpenPalm: "show an open hand to take control", policy/clutch.py); once it is settled that
+captures its wrist start position and the end-effector origin of the axes it drives (the
+held target, ee_home at first). After that any finger shape keeps it engaged until it is
+lost. The primary hand also drives the robot hand (fingers, wrist angles from the engage
 orientation).
 
 ``arm.axis_map`` says which hand motion drives which end-effector axis, in the operator's
@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
-from gesture_teleop.daemon.policy.clutch import JumpGuard
+from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard
 from gesture_teleop.daemon.policy.config import ConfigError, check, check_positive, check_range
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.geometry import aspect_scaled
@@ -176,6 +176,7 @@ class KinovaPolicy(ProfilePolicy):
         self.channels = np.zeros(MAX_HAND_CHANNELS)  # held hand command
         self.engaged_hands: dict[str, bool] = dict.fromkeys(HANDS, False)
         self.origin_hand: dict[str, np.ndarray] = {h: np.zeros(2) for h in HANDS}
+        self.anchors = {h: Anchor() for h in HANDS}
         self.origin_ee = self.ee.copy()  # per axis: the EE when its hand engaged
         self.origin_wrist = (0.0, 0.0)
         self.origin_channels = np.zeros(2)
@@ -201,12 +202,33 @@ class KinovaPolicy(ProfilePolicy):
         self, obs: Observation, hands: dict[Handedness, HandObservation | None], dt: float
     ) -> None:
         wrists = {h: self._follow(h, obs, hands[self.sides[h]]) for h in HANDS}
-        if any(w is not None for w in wrists.values()):
-            self._arm(wrists, dt)
+        if any(self.engaged_hands.values()):
+            following = {h: w if self.anchors[h].update(self._settled(h)) else None
+                         for h, w in wrists.items()}  # fmt: skip
+            for h in HANDS:
+                if wrists[h] is not None and following[h] is None:
+                    self._capture(h, obs, hands[self.sides[h]])  # origins stay at the hand
+            self._arm(following, dt)
         primary = hands[self.primary]
         if wrists["primary"] is not None and primary is not None:
             self._fingers(obs, primary, dt)
         self._publish_mode()
+
+    def _settled(self, which: str) -> bool:
+        return self.tracks.settled(self.sides[which])
+
+    def _capture(self, which: str, obs: Observation, hand: HandObservation | None) -> None:
+        """Take this hand's origins where it is now: its wrist, the EE of its axes and (the
+        primary) the wrist orientation the RH8D wrist channels are relative to."""
+        if hand is None:
+            return
+        self.origin_hand[which] = self._wrist(obs, hand)
+        for axis, source in enumerate(self.sources):
+            if source is not None and source.hand == which:
+                self.origin_ee[axis] = self.ee[axis]
+        if which == "primary":
+            self.origin_wrist = wrist_angles(hand_points(hand, obs.image_size))
+            self.origin_channels = self.channels[5:7].copy()
 
     def _wrist(self, obs: Observation, hand: HandObservation) -> np.ndarray:
         return aspect_scaled(hand.landmarks, obs.image_size)[0, :2]
@@ -232,14 +254,8 @@ class KinovaPolicy(ProfilePolicy):
             if hand.gesture != self.config.engage_gesture or not self.tracks.may_engage(side, hand):
                 return None
             self.engaged_hands[which] = True
-            self.origin_hand[which] = wrist
-            for axis, source in enumerate(self.sources):
-                if source is not None and source.hand == which:
-                    self.origin_ee[axis] = self.ee[axis]
-            if which == "primary":
-                points = hand_points(hand, obs.image_size)
-                self.origin_wrist = wrist_angles(points)
-                self.origin_channels = self.channels[5:7].copy()
+            self.anchors[which].reset()
+            self._capture(which, obs, hand)
         return wrist
 
     def _release(self, which: str) -> None:

@@ -57,22 +57,22 @@ def test_a_resting_hand_engages_one_frame_after_its_gesture_onset(drive):
 def test_the_old_mode_stops_following_on_the_first_frame_of_a_switch(drive):
     """PointingUp (waist) -> ThumbUp (wrist) while the hand keeps moving right: the waist
     stops on the frame the shape changes (it followed for up to 2 more frames, 0.057 rad in
-    the issue); the wrist mode takes over only once the hand rests, from where it rests."""
+    the issue); the wrist mode takes over on the next frame but follows only from where the
+    hand comes to rest, so the rest of the move moves nothing."""
     a, m, b = at(0.50, 0.55, FACING), at(0.60, 0.55, FACING), at(0.70, 0.55, FACING)
     trace = Trace(fps=30)
     trace.hold(0.4, right=HandSpec(G.POINTING_UP, a, anchor=0))
     trace.move(0.5, right=HandSpec(G.POINTING_UP, a, to=m, anchor=0))  # moving right ...
     k = 12 + 15  # ... the shape changes, and the hand keeps moving at the same speed
     trace.move(0.5, right=HandSpec(G.THUMB_UP, m, to=b, anchor=0))
-    rest = k + 15
     trace.hold(0.5, right=HandSpec(G.THUMB_UP, b, anchor=0))
     out = drive(trace, "husky_vx300", facing=FACING)
     waist = [f.arm.joint_positions[0] for f in out]
     assert waist[k - 1] < waist[k - 2] < 0  # following the move right up to the change
     assert all(w == waist[k - 1] for w in waist[k:])  # not one frame more
     assert out[k].mode.subsystems & Subsystem.LIFT  # still the old mode (held), not following
-    wrist = [bool(f.mode.subsystems & Subsystem.WRIST) for f in out]
-    assert not any(wrist[:rest]) and wrist[-1]  # the new mode: not while moving
+    assert first(out, lambda f: f.mode.subsystems & Subsystem.WRIST, k) == k + 1
+    assert all(f.mode.subsystems & Subsystem.WRIST for f in out[k + 1 :])
     # engaged at rest: the wrist moves by no more than the filter's last creep (3 rad per
     # height unit x ~0.003), never by the 0.09 height units the hand travelled before
     assert all(f.arm.joint_positions[3:5] == pytest.approx((0.0, 0.0), abs=0.02) for f in out)
