@@ -38,6 +38,7 @@ demo/bus_recorder.py:
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -367,6 +368,107 @@ def reel_onsets(bus: Bus, work: Path, *extra: str) -> dict:
     }
 
 
+def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
+    """Issue 14: gesture switches of a resting hand and the two-palms quit, paced at 30 fps,
+    real MediaPipe (``variant``: full | lite) on real hand photos; each time is from the
+    reel's ground-truth onset (the first frame of the new shape, its capture time) to the
+    receive time of the first command that shows it.
+
+    * `switches` reel, husky_vx300: right palm -> fist -> first Gripper CLOSE (twice),
+      fist -> pointing up -> first ModeState with the waist mode (LIFT bit),
+      pointing up -> palm -> first Gripper OPEN;
+    * `stretch_menu` reel, stretch (menu dwell 1.0 s so a loaded machine still gets through
+      the menu; the quit does not depend on it): the two open palms' onset -> the first
+      ModeState MENU after ACTIVE.
+    """
+    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+
+    model = ("--model-variant", variant)
+    starts: dict[str, float] = {}
+    reel = ensure_reel("switches")
+    for segment in read_truth(reel.truth).segments:
+        starts[segment.track] = min(starts.get(segment.track, math.inf), segment.start)
+    run = Run(bus, work, f"switches_{variant}")
+    run.start_endpoint()
+    run.start_daemon(Path(reel.video), *model)
+    groups = run.finish()["groups"]
+    t0 = min(r["stamp_us"] for r in groups["BaseVelocity"]) / 1e6
+
+    def first_after(type_name: str, predicate, after: float) -> float:
+        times = [r["recv_wall"] for r in groups.get(type_name, [])
+                 if r["recv_wall"] >= after and r.get("valid", True) and predicate(r)]  # fmt: skip
+        return min(times) if times else math.nan
+
+    lift = 2  # Subsystem.LIFT: the husky waist mode (PointingUp)
+    close = lambda r: r["action"] == "CLOSE"  # noqa: E731
+    opened = lambda r: r["action"] == "OPEN"  # noqa: E731
+    onsets = {
+        "palm_to_fist_close_ms": ("right_fist", "Gripper", close),
+        "fist_to_pointing_mode_ms": ("right_point", "ModeState", lambda r: r["subsystems"] & lift),
+        "pointing_to_palm_open_ms": ("right_palm_again", "Gripper", opened),
+        "palm_to_fist_again_close_ms": ("right_fist_again", "Gripper", close),
+    }
+    result: dict = {}
+    for key, (track, type_name, predicate) in onsets.items():
+        onset = t0 + starts[track]
+        result[key] = (first_after(type_name, predicate, onset) - onset) * 1e3
+    stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
+    result["switches_fps"] = len(frame_latencies(groups, stamps[0])) / (stamps[-1] / 1e6 - t0)
+
+    menu = ensure_reel("stretch_menu")
+    palms = min(s.start for s in read_truth(menu.truth).segments if s.track == "left_palm")
+    run = Run(bus, work, f"quit_{variant}")
+    run.start_endpoint("stretch")
+    run.start_daemon(Path(menu.video), "--profile", "stretch", "--gain", "menu.dwell_s=1.0",
+                     *model)  # fmt: skip
+    groups = run.finish(timeout=240.0)["groups"]
+    t0 = min(r["stamp_us"] for r in groups["BaseVelocity"]) / 1e6
+    onset = t0 + palms
+    modes = groups.get("ModeState", [])
+    # the quit: ACTIVE -> MENU after the palms' onset. ACTIVE must last until the palms: a
+    # stop for frames older than frame_timeout also returns to the menu (a loaded machine).
+    exits = [b["recv_wall"] for a, b in itertools.pairwise(modes)
+             if a["mode"] == "ACTIVE" and b["mode"] == "MENU"]  # fmt: skip
+    was_active = any(m["mode"] == "ACTIVE" for m in modes if m["recv_wall"] < onset)
+    active_at_onset = was_active and not any(t < onset for t in exits)
+    quits = [t for t in exits if t >= onset]
+    quit_ms = (quits[0] - onset) * 1e3 if quits and active_at_onset else math.nan
+    result["two_palms_quit_ms"] = quit_ms
+    result["quit_was_active"] = active_at_onset
+    stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
+    result["quit_fps"] = len(frame_latencies(groups, stamps[0])) / (stamps[-1] / 1e6 - t0)
+    return result
+
+
+def switch_rows(results: dict[str, dict]) -> list[tuple[str, str, str]]:
+    """Table rows for switch_and_quit_times results per model variant."""
+
+    def verdict(value: float, limit: float) -> str:
+        return f"<= {limit:.0f}: {'met' if value <= limit else 'MISSED'}"
+
+    rows = []
+    for variant, r in results.items():
+        closes = (r["palm_to_fist_close_ms"], r["palm_to_fist_again_close_ms"])
+        mode, opened, quit_ms = (
+            r["fist_to_pointing_mode_ms"],
+            r["pointing_to_palm_open_ms"],
+            r["two_palms_quit_ms"],
+        )
+        quit_note = f"{verdict(quit_ms, 300)}; seed 002: 290 ms; at {r['quit_fps']:.1f} fps"
+        if not r["quit_was_active"]:
+            quit_note += "; not ACTIVE when the palms came (menu not completed, or a stall stop)"
+        rows += [
+            (f"switch palm -> fist -> CLOSE ({variant})",
+             f"{closes[0]:.0f} / {closes[1]:.0f} ms", verdict(max(closes), 100)),
+            (f"switch fist -> pointing: waist mode ({variant})", f"{mode:.0f} ms",
+             f"{verdict(mode, 100)}; at {r['switches_fps']:.1f} fps"),
+            (f"switch pointing -> palm -> OPEN ({variant})", f"{opened:.0f} ms",
+             verdict(opened, 100)),
+            (f"two palms -> MENU ({variant})", f"{quit_ms:.0f} ms", quit_note),
+        ]  # fmt: skip
+    return rows
+
+
 def deadman(bus: Bus, work: Path, kill_at_s: float = 2.6) -> dict:
     """kill -9 the daemon while the reel drives the base; time until the base stands."""
     from gesture_teleop.daemon.reels import ensure_reel
@@ -451,6 +553,11 @@ def main(argv: list[str] | None = None) -> int:
         help="only the paced capture -> wire runs (both models, with and without the "
         "endpoint), --repeats times each",
     )
+    parser.add_argument(
+        "--switches-only",
+        action="store_true",
+        help="only the gesture switch and two-palms quit times (full and lite)",
+    )
     parser.add_argument("--json", type=Path)
     parser.add_argument("--endpoint-child", metavar="ROBOT", help="(internal)")
     parser.add_argument("--lcm-url", help="(internal)")
@@ -475,6 +582,17 @@ def main(argv: list[str] | None = None) -> int:
                 return paced_repeats(bus, work, video, args.repeats)
             finally:
                 bus.close()
+        if args.switches_only:
+            try:
+                switches = {v: switch_and_quit_times(bus, work, v) for v in ("full", "lite")}
+            finally:
+                bus.close()
+            print(f"after: {uptime()}")
+            for name, value, note in switch_rows(switches):
+                print(f"{name:<48}  {value:>14}  {note}")
+            if args.json:
+                args.json.write_text(json.dumps(switches, indent=2))
+            return 0
         rows: dict[str, list[dict]] = {}
         try:
             for i in range(args.repeats):
@@ -514,6 +632,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  lite onsets: {lite_onsets['right_fist_to_close_ms']:.0f} ms", flush=True)
             stop = deadman(bus, work)
             print(f"  deadman: {stop['stop_ms']:.0f} ms", flush=True)
+            switches = {v: switch_and_quit_times(bus, work, v) for v in ("full", "lite")}
         finally:
             bus.close()
     acc = {} if args.skip_accuracy else {v: accuracy(v) for v in ("full", "lite")}
@@ -608,6 +727,7 @@ def main(argv: list[str] | None = None) -> int:
          f"{first_full['two_hand_frames']} / {first_lite['two_hand_frames']}",
          f"of {first_full['frames']}"),
     ]  # fmt: skip
+    table += switch_rows(switches)
     for variant, a in acc.items():
         classes = ", ".join(f"{k} {v:.1%}" for k, v in sorted(a["per_class"].items()))
         table.append(
@@ -630,6 +750,7 @@ def main(argv: list[str] | None = None) -> int:
             "onsets": onsets,
             "lite_onsets": lite_onsets,
             "deadman": stop,
+            "switches": switches,
             "accuracy": acc,
             "table": table,
         }

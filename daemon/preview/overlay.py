@@ -158,11 +158,12 @@ class Panel:
     width: float = 0.72  # fraction of the image width
 
 
-def status_panel(commands: Commands, status: Any) -> Panel:
+def status_panel(commands: Commands, status: Any, view: str = "") -> Panel:
     camera = "camera ok" if status.camera_ok else "CAMERA FAULT"
     header = WHITE if status.camera_ok else RED
+    title = f"{status.profile_name}  mode={commands.mode.mode.name}  {status.state.name}"
     lines = [
-        (f"{status.profile_name}  mode={commands.mode.mode.name}  {status.state.name}", header),
+        (f"{title}  {view}" if view else title, header),
         (
             f"fps {status.fps:.1f}  latency {status.latency_ms:.0f} ms  "
             f"track {status.track_ms:.0f} ms  {camera}",
@@ -211,7 +212,7 @@ def draw_overlay(
     if buttons:
         draw_menu(img, buttons, commands)
     draw_hands(img, obs)
-    draw_panel(img, status_panel(commands, status))
+    draw_panel(img, status_panel(commands, status, "mirror view" if flip_image else ""))
     top = None
     for panel in panels:
         top = draw_panel(img, panel, top) if panel.anchor == "right" else draw_panel(img, panel)

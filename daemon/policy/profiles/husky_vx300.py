@@ -149,6 +149,7 @@ class HuskyVx300Policy(ProfilePolicy):
         self.arm_mode: Gesture | None = None
         self.arm_origin = np.zeros(2)
         self.arm_anchor = Anchor()
+        self.gripper_hand = False  # the right hand is commanding the gripper this frame
         self.q0 = self.q.copy()
         self.p0 = (0.0, 0.0)
         self.p_cmd = (0.0, 0.0)
@@ -183,8 +184,7 @@ class HuskyVx300Policy(ProfilePolicy):
             subsystems |= Subsystem.BASE
         if self.arm_mode is not None:
             subsystems |= MODE_SUBSYSTEM[self.arm_mode]
-        right = hands["Right"]
-        if right is not None and right.gesture in (Gesture.OPEN_PALM, Gesture.CLOSED_FIST):
+        if self.gripper_hand:
             subsystems |= Subsystem.GRIPPER
         self.mode_state = replace(
             self.mode_state,
@@ -230,6 +230,7 @@ class HuskyVx300Policy(ProfilePolicy):
         self.last_base = base.command(float(dx), float(-dy), previous, dt)
 
     def _arm(self, obs: Observation, right: HandObservation | None, dt: float) -> None:
+        self.gripper_hand = False
         if right is None:
             self.arm_mode = None
             self.guards["Right"].reset()
@@ -249,6 +250,7 @@ class HuskyVx300Policy(ProfilePolicy):
             self.arm_mode = None  # OpenPalm (and ClosedFist) also end any arm mode
             action = GRIPPER_ACTIONS[gesture]
             held = self.last_gripper
+            self.gripper_hand = ready
             if ready and (held is None or not held.valid or held.action != action):
                 opening = 1.0 if action == GripperAction.OPEN else 0.0
                 self.last_gripper = Gripper(action=action, opening=opening, valid=True)
