@@ -135,7 +135,7 @@ def _gesture_panel(ax, statuses: list[Record], modes: list[Record], t0: float, f
         for status in statuses:
             for hand in status.get("hands", []):
                 if hand["handedness"] == side and hand["gesture"] in GESTURE_ROWS:
-                    ts.append(status["frame_index"] / fps)
+                    ts.append(status["recv_wall"] - t0)
                     ys.append(GESTURE_ROWS.index(hand["gesture"]))
         ax.scatter(ts, ys, s=12, marker=marker, color=colour, label=f"{side} hand (debounced)")
     ax.set_yticks(range(len(GESTURE_ROWS)), GESTURE_ROWS)
@@ -171,7 +171,7 @@ def write_plot(run: dict, groups: dict[str, list[Record]], path: Path) -> None:
     states = groups.get("RobotState", [])
     ts = np.array([s["recv_wall"] - t0 for s in states])
     statuses = groups.get("PreviewStatus", [])
-    mobile = scenario.robot in ("husky_vx300", "stretch")
+    mobile = scenario.kind in ("drive", "menu")
     fig, axes = plt.subplots(4, 1, figsize=(11, 11), sharex=True)
     _gesture_panel(axes[0], statuses, groups.get("ModeState", []), t0, fps)
     axes[0].set_title(
@@ -188,13 +188,24 @@ def write_plot(run: dict, groups: dict[str, list[Record]], path: Path) -> None:
         axes[2].plot(ts, [s["base_x"] for s in states], label="odometry x")
         axes[2].plot(ts, [s["base_y"] for s in states], label="odometry y")
         axes[2].set_ylabel("m")
-        grip = groups.get("Gripper", [])
-        levels = {"OPEN": 1.0, "CLOSE": 0.0}
-        tg = [r["recv_wall"] - t0 for r in grip]
-        yg = [levels.get(r["action"], r["opening"]) for r in grip]
-        axes[3].step(tg, yg, where="post", label="command (OPEN=1, CLOSE=0)")
-        axes[3].plot(ts, [s["gripper_opening"] for s in states], label="robot gripper_opening")
-        axes[3].set_ylabel("gripper")
+        if scenario.kind == "menu":
+            modes = groups.get("ModeState", [])
+            tm = [r["recv_wall"] - t0 for r in modes]
+            axes[3].step(tm, [r["dwell_progress"] for r in modes], where="post",
+                         label="dwell progress (ModeState)")  # fmt: skip
+            axes[3].step(tm, [r["hover_button"] / 4 for r in modes], where="post", alpha=0.6,
+                         label="hover button / 4 (0 base, 4 continue, -1 none)")  # fmt: skip
+            axes[3].step(tm, [r["selected"] & 1 for r in modes], where="post",
+                         label="'base' selected")  # fmt: skip
+            axes[3].set_ylabel("hover menu")
+        else:
+            grip = groups.get("Gripper", [])
+            levels = {"OPEN": 1.0, "CLOSE": 0.0}
+            tg = [r["recv_wall"] - t0 for r in grip]
+            yg = [levels.get(r["action"], r["opening"]) for r in grip]
+            axes[3].step(tg, yg, where="post", label="command (OPEN=1, CLOSE=0)")
+            axes[3].plot(ts, [s["gripper_opening"] for s in states], label="robot gripper_opening")
+            axes[3].set_ylabel("gripper")
     else:
         hands = [r for r in groups.get("HandJoints", []) if r.get("valid", True)]
         th = [r["recv_wall"] - t0 for r in hands]
@@ -216,7 +227,7 @@ def write_plot(run: dict, groups: dict[str, list[Record]], path: Path) -> None:
     for ax in axes[1:]:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=7, ncol=4)
-    axes[-1].set_xlabel("time since the first frame (s)")
+    axes[-1].set_xlabel("time since the first frame (s, wall clock)")
     axes[-1].set_xlim(left=-1.0)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -235,7 +246,9 @@ def write_gif(frames_dir: Path, path: Path, fps: float = 10.0) -> int:
         with Image.open(file) as image:
             image = image.convert("RGB")
             height = round(image.height * GIF_WIDTH / image.width)
-            images.append(image.resize((GIF_WIDTH, height)).quantize(colors=128))
+            # fast octree: a tenth of the time of the default median cut, same look here
+            small = image.resize((GIF_WIDTH, height))
+            images.append(small.quantize(colors=128, method=Image.Quantize.FASTOCTREE))
     if not images:
         return 0
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
@@ -255,15 +268,20 @@ def write_scenario_report(run: dict, out: Path) -> dict:
     records = load(run["bus"])
     groups = by_type(records)
     t0 = run["t0"]
-    latencies = frame_latencies(groups, int(t0 * 1e6))
-    lat = list(latencies.values())
-    stamps = sorted(latencies)
+    every_frame = "--as-fast-as-possible" in scenario.daemon_extra
+    if every_frame:  # frames are released as fast as they are done: no capture clock to time
+        lat = []
+        done = run["daemon_done"]
+        sent = {r["stamp_us"] for r in groups.get("ModeState", []) if r["recv_wall"] <= done}
+        stamps = sorted(sent)[:-3]  # less the three stops the daemon sends as it exits
+    else:
+        latencies = frame_latencies(groups, int(t0 * 1e6))
+        lat = list(latencies.values())
+        stamps = sorted(latencies)
     span = (stamps[-1] - stamps[0]) / 1e6 if len(stamps) > 1 else math.nan
     fps = (len(stamps) - 1) / span if span and span > 0 else math.nan
     heartbeats = [h for h in groups.get("Heartbeat", []) if h["state"] == "RUNNING"]
     states = groups.get("RobotState", [])
-    length, dx, dy = path_length(states)
-    events = gripper_events(groups.get("Gripper", []), t0)
     last_state = states[-1] if states else {}
     rejects = last_state.get("rejected", {})
 
@@ -278,10 +296,13 @@ def write_scenario_report(run: dict, out: Path) -> dict:
         f"  source: {scenario.source}",
         f"  daemon: {daemon_log_facts(run['daemon_log'])}; exit {run['daemon_rc']}",
         f"  frames processed (distinct frame stamps on the bus): {len(stamps)} over "
-        f"{span:.1f} s = {fps:.1f} fps (source 30 fps, paced)",
+        f"{span:.1f} s = {fps:.1f} fps (source 30 fps, "
+        f"{'every frame, as fast as possible' if every_frame else 'paced'})",
         f"  frame -> wire latency (capture stamp -> received by the recorder), {len(lat)} "
         f"frames: p50 {percentile(lat, 50):.1f} ms, p99 {percentile(lat, 99):.1f} ms, "
-        f"max {max(lat, default=math.nan):.1f} ms",
+        f"max {max(lat, default=math.nan):.1f} ms"
+        if lat
+        else "  frame -> wire latency: not measured (every frame processed, none paced)",
     ]
     if heartbeats:
         hb_lat = [h["latency_ms"] for h in heartbeats]
@@ -293,38 +314,9 @@ def write_scenario_report(run: dict, out: Path) -> dict:
             f"dropped frames {heartbeats[-1]['dropped_frames']}, errors {heartbeats[-1]['errors']}"
         )
     ok = run["daemon_rc"] == 0
-    if scenario.robot in ("husky_vx300", "stretch"):
-        lines.append(
-            f"  distance driven: {length:.2f} m path, net dx {dx:+.2f} m, dy {dy:+.2f} m "
-            f"(forward is +x); peak base_v {max((s['base_v'] for s in states), default=0):.2f} m/s"
-        )
-        lines.append(
-            "  gripper events (commanded): "
-            + (", ".join(f"{t:.2f} s {a}" for t, a in events) or "none")
-        )
-        if states:
-            openings = [s["gripper_opening"] for s in states]
-            lines.append(
-                f"  robot gripper_opening: start {openings[0]:.2f}, min {min(openings):.2f}, "
-                f"end {openings[-1]:.2f}"
-            )
-        closed = any(a == "CLOSE" for _, a in events)
-        ok = ok and dx > 0.3 and closed
-    else:
-        follow = hand_tracking(groups, t0)
-        if follow:
-            rs = [v["r"] for v in follow.values() if not math.isnan(v["r"])]
-            detail = ", ".join(
-                f"ch{ch} r={v['r']:.2f} range {v['cmd_range']:.2f}" for ch, v in follow.items()
-            )
-            lines.append(
-                f"  robot hand follows the commanded joints: median r {np.median(rs):.2f} "
-                f"({detail})"
-            )
-            ok = ok and bool(rs) and float(np.median(rs)) > 0.8
-        else:
-            lines.append("  no HandJoints commands: the hand never engaged")
-            ok = False
+    facts, passed = KIND_FACTS[scenario.kind](groups, states, t0)
+    lines += facts
+    ok = ok and passed
     snaps = ", ".join(p.name for _, p in run["snapshots"])
     lines += [
         f"  endpoint: rejected {sum(rejects.values()) if rejects else 0} messages; "
@@ -336,6 +328,89 @@ def write_scenario_report(run: dict, out: Path) -> dict:
     text = "\n".join(lines)
     (out / f"{prefix}_summary.txt").write_text(text + "\n")
     return {"summary_text": text, "ok": ok, "plot": plot_path, "gif": gif_path}
+
+
+def drive_facts(groups: dict[str, list[Record]], states: list[Record], t0: float):
+    """husky: forward > 0.3 m and a gripper CLOSE."""
+    length, dx, dy = path_length(states)
+    events = gripper_events(groups.get("Gripper", []), t0)
+    lines = [
+        f"  distance driven: {length:.2f} m path, net dx {dx:+.2f} m, dy {dy:+.2f} m "
+        f"(forward is +x); peak base_v {max((s['base_v'] for s in states), default=0):.2f} m/s",
+        "  gripper events (commanded): "
+        + (", ".join(f"{t:.2f} s {a}" for t, a in events) or "none"),
+    ]
+    if states:
+        openings = [s["gripper_opening"] for s in states]
+        lines.append(
+            f"  robot gripper_opening: start {openings[0]:.2f}, min {min(openings):.2f}, "
+            f"end {openings[-1]:.2f}"
+        )
+    return lines, dx > 0.3 and any(a == "CLOSE" for _, a in events)
+
+
+def menu_facts(groups: dict[str, list[Record]], states: list[Record], t0: float):
+    """stretch: 'base' selected in the menu, continue -> ACTIVE, driven forward, two open
+    palms -> MENU again with the base stopped."""
+    modes = groups.get("ModeState", [])
+    selected = next((m for m in modes if m["mode"] == "MENU" and m["selected"] & 1), None)
+    active = [m for m in modes if m["mode"] == "ACTIVE"]
+    back = [m for m in modes if active and m["recv_wall"] > active[-1]["recv_wall"]]
+    length, dx, dy = path_length(states)
+    peak = max((s["base_v"] for s in states), default=0.0)
+    end_v = states[-1]["base_v"] if states else 0.0
+    span = "never"
+    if active:
+        span = f"{active[0]['recv_wall'] - t0:.1f}-{active[-1]['recv_wall'] - t0:.1f} s"
+    lines = [
+        "  menu: 'base' selected at "
+        + (f"{selected['recv_wall'] - t0:.1f} s" if selected else "never")
+        + f", continue -> ACTIVE {span}, two palms -> "
+        + (f"{back[0]['mode']} at {back[0]['recv_wall'] - t0:.1f} s" if back else "no quit"),
+        f"  distance driven: {length:.2f} m path, net dx {dx:+.2f} m, dy {dy:+.2f} m; "
+        f"peak base_v {peak:.2f} m/s; base_v at the end {end_v:.3f}",
+    ]
+    quit_ok = bool(back) and all(m["mode"] == "MENU" for m in back)
+    stopped = bool(states) and abs(states[-1]["base_v"]) < 0.01
+    return lines, bool(selected and active) and dx > 0.02 and quit_ok and stopped
+
+
+def finger_facts(groups: dict[str, list[Record]], states: list[Record], t0: float):
+    """kinova_rh8d: the robot hand follows the commanded joints (median r > 0.8)."""
+    follow = hand_tracking(groups, t0)
+    if not follow:
+        return ["  no HandJoints commands: the hand never engaged"], False
+    rs = [v["r"] for v in follow.values() if not math.isnan(v["r"])]
+    detail = ", ".join(
+        f"ch{ch} r={v['r']:.2f} range {v['cmd_range']:.2f}" for ch, v in follow.items()
+    )
+    median = float(np.median(rs)) if rs else math.nan
+    lines = [f"  robot hand follows the commanded joints: median r {median:.2f} ({detail})"]
+    return lines, bool(rs) and median > 0.8
+
+
+def tray_facts(groups: dict[str, list[Record]], states: list[Record], t0: float):
+    """kinova_softhand: the orange ends in the tray (RobotState.task_success of tray_orange)."""
+    arm = [r for r in groups.get("ArmTarget", []) if r.get("valid", True)]
+    hand = [r for r in groups.get("HandJoints", []) if r.get("valid", True)]
+    lines = []
+    if arm:
+        ee = np.array([r["ee_position"] for r in arm])
+        low, high = ee.min(axis=0), ee.max(axis=0)
+        ranges = (f"{a} {low[i]:+.2f}..{high[i]:+.2f} m" for i, a in enumerate("xyz"))
+        lines.append("  commanded end effector: " + ", ".join(ranges))
+    if hand:
+        lines.append(f"  commanded synergy: peak {max(r['positions'][0] for r in hand):.2f}")
+    success = [s for s in states if s.get("task_success")]
+    lines.append(
+        "  the orange in the tray (RobotState.task_success): "
+        + (f"yes, from {success[0]['recv_wall'] - t0:.1f} s" if success else "no")
+        + f"; at the end: {'yes' if states and states[-1].get('task_success') else 'no'}"
+    )
+    return lines, bool(states) and bool(states[-1].get("task_success"))
+
+
+KIND_FACTS = {"drive": drive_facts, "menu": menu_facts, "fingers": finger_facts, "tray": tray_facts}
 
 
 def write_index(runs: list[dict], out: Path, wall_s: float, bus: str) -> Path:

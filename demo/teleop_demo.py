@@ -4,20 +4,25 @@ For each scenario it starts, on one private bus:
 
 * `gesture-sim` (the endpoint, realtime, headless snapshots on SIGUSR1),
 * a bus recorder (demo/bus_recorder.py: every message, plus the daemon's preview),
-* `gesture-daemon run` on the scenario's video (paced at its own frame rate),
+* `gesture-daemon run` on the scenario's input (paced at its own frame rate, or every frame
+  as fast as it can for the hands + pose stretch profile),
 
 takes snapshots before, during and after, and then writes plots, an annotated GIF of the
-operator's hand and a text summary into demo-out/ (see docs/DEMO.md).
+operator's view (the daemon's preview: a mirror view, the camera faces the operator) and a
+text summary into demo-out/ (see docs/DEMO.md).
 
 As root the bus is a private network namespace created here (`ip netns add`, lo up with
 multicast, 224.0.0.0/4 via lo) and deleted at the end; otherwise LCM udpm with ttl=0 on
 the host, on a port of its own.
 
-Scenarios: with ../shared/data present, `husky_drive` (the husky_vx300 profile on the
-husky_drive reel) and `kinova_fingers` (kinova_rh8d on the real finger-flexing video);
-without it, `husky_trace` (the committed landmark trace demo/husky_drive_trace.jsonl).
+Scenarios, all four robots: `husky_drive` (husky_vx300 on the husky_drive reel, real hand
+photos), `kinova_fingers` (kinova_rh8d on the real finger-flexing video), `stretch_menu`
+(stretch on the stretch_menu reel: hover menu -> continue -> drive -> two palms) and
+`softhand_tray` (kinova_softhand puts the orange in the tray, from a scripted landmark
+trace, demo/make_trace.py). Without ../shared/data: `husky_trace` (the committed trace
+demo/husky_drive_trace.jsonl) and `softhand_tray`.
 
-    .venv/bin/python demo/teleop_demo.py [--out demo-out] [--no-kinova] [--trace]
+    .venv/bin/python demo/teleop_demo.py [--out demo-out] [--no-kinova] [--trace] [--only NAME]
 """
 
 from __future__ import annotations
@@ -55,9 +60,12 @@ class Scenario:
     duration_s: float  # the source's length
     during_s: tuple[float, ...]  # source times of the "during" snapshots
     description: str
+    kind: str = "drive"  # what the report checks: drive | fingers | menu | tray
+    scene: str | None = None  # None: the robot's own (gesture-sim's default)
     mirror: bool = False
     truth: Path | None = None
     daemon_extra: tuple[str, ...] = ()
+    fps: float = 30.0
 
 
 @dataclass
@@ -197,7 +205,28 @@ class Snapshots:
         return None
 
 
-def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
+def softhand_scenario(work: Path) -> Scenario:
+    from make_trace import softhand_tray_trace
+
+    trace = softhand_tray_trace()
+    path = trace.write_jsonl(work / "softhand_tray_trace.jsonl")
+    return Scenario(
+        "softhand_tray",
+        "kinova_softhand",
+        "kinova_softhand",
+        path,
+        len(trace.observations()) / trace.fps,
+        (5.0, 8.6),
+        "kinova_softhand on a scripted landmark trace (demo/make_trace.py): the left palm "
+        "takes the forward axis and lowers it; the right palm engages, moves to its right "
+        "and down over the orange, closes, lifts, carries to its left over the tray, opens",
+        kind="tray",
+        scene="tray_orange",
+    )
+
+
+def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scenario]:
+    tray = [softhand_scenario(work)] if with_kinova else []
     if data_dir is None:
         return [
             Scenario(
@@ -209,12 +238,14 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
                 (3.2, 6.6),
                 "husky_vx300 on the committed landmark trace (no ../shared/data here): "
                 "left fist up -> drive forward; right open palm -> fist -> gripper closes",
-            )
+            ),
+            *tray,
         ]
     os.environ.setdefault("GESTURE_TELEOP_DATA", str(data_dir))
     from gesture_teleop.daemon.reels import ensure_reel
 
     reel = ensure_reel("husky_drive")
+    menu = ensure_reel("stretch_menu")
     result = [
         Scenario(
             "husky_drive",
@@ -226,7 +257,24 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
             "husky_vx300 on the husky_drive reel (real hand photos moved along scripted "
             "paths): left fist up -> drive forward; right open palm -> fist -> gripper closes",
             truth=Path(reel.truth),
-        )
+        ),
+        Scenario(
+            "stretch_menu",
+            "stretch",
+            "stretch",
+            Path(menu.video),
+            12.6,
+            (6.0, 9.5),
+            "stretch on the stretch_menu reel (real hand photos): hover 'base', hover "
+            "'continue', rest the fingertip at the centre, raise it (drive forward), two "
+            "open palms (back to the menu)",
+            kind="menu",
+            truth=Path(menu.truth),
+            # hands + pose on every frame: below ~10 fps a paced run could not complete the
+            # 2 s dwell inside the reel's 2.5 s hover, so every frame is processed (the
+            # policy sees the reel's own 30 fps clock), as tests/hil/test_hil_stretch.py does
+            daemon_extra=("--as-fast-as-possible",),
+        ),
     ]
     video = data_dir / FINGER_VIDEO
     if with_kinova and video.exists():
@@ -240,9 +288,10 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
                 (7.0, 14.0),
                 "kinova_rh8d on the real finger-flexing video (dex-retargeting's "
                 "human_hand_video.mp4): RH8D fingers follow the operator's fingers",
+                kind="fingers",
             )
         )
-    return result
+    return result + tray
 
 
 def find_data_dir() -> Path | None:
@@ -272,8 +321,9 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     )  # fmt: skip
     tail = Tail(bus_path)
     wait_until(bus_path.exists, 20, "the bus recorder", [recorder])
+    scene = ["--scene", scenario.scene] if scenario.scene else []
     sim = bus.start(
-        [str(BIN / "gesture-sim"), *lcm, "--robot", scenario.robot, "--realtime",
+        [str(BIN / "gesture-sim"), *lcm, "--robot", scenario.robot, *scene, "--realtime",
          "--snapshot-dir", str(raw_snaps)],
         work / "sim.log",
     )  # fmt: skip
@@ -295,13 +345,18 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     )
     wait_until(lambda: first_stamped() is not None, MAX_WAIT_S, "the first command", [daemon])
     t0 = first_stamped()["stamp_us"] / 1e6
+
+    def source_time() -> float:
+        """How far into its input the daemon is (the preview's newest frame index)."""
+        statuses = [r for r in tail.read() if r["type"] == "PreviewStatus"]
+        return statuses[-1]["frame_index"] / scenario.fps if statuses else 0.0
+
     for at in scenario.during_s:
-        delay = t0 + at - time.time()
-        if delay > 0:
-            time.sleep(delay)
+        while daemon.poll() is None and source_time() < at:
+            time.sleep(0.05)
         if daemon.poll() is None:
             snaps.take(f"during_t{at:.1f}s")
-    daemon_rc = daemon.wait(timeout=scenario.duration_s + MAX_WAIT_S)
+    daemon_rc = daemon.wait(timeout=scenario.duration_s * 10 + MAX_WAIT_S)
     daemon_done = time.time()
     time.sleep(1.5)  # the endpoint settles on the daemon's final stop
     snaps.take("after")
@@ -327,6 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "demo-out")
     parser.add_argument("--no-kinova", action="store_true", help="only the husky scenario")
     parser.add_argument("--trace", action="store_true", help="use the committed trace anyway")
+    parser.add_argument("--only", metavar="NAME", action="append", help="only these scenarios")
     args = parser.parse_args(argv)
 
     began = time.monotonic()
@@ -343,8 +399,12 @@ def main(argv: list[str] | None = None) -> int:
     runs = []
     bus = Bus.open()
     print(f"bus: {bus.describe()}")
+    work = out / "logs"
+    work.mkdir()
     try:
-        for scenario in scenarios(data_dir, with_kinova=not args.no_kinova):
+        for scenario in scenarios(data_dir, with_kinova=not args.no_kinova, work=work):
+            if args.only and scenario.name not in args.only:
+                continue
             print(f"== {scenario.name}: {scenario.description}")
             run = run_scenario(bus, scenario, out)
             run.update(report.write_scenario_report(run, out))

@@ -14,7 +14,7 @@ bottom-right corner); further panels (the robot's state, issue 14) stack on the 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import cv2
@@ -99,7 +99,8 @@ def draw_hands(img: np.ndarray, obs: Observation) -> None:
         if hand.raw_gesture != hand.gesture:
             label += f" (raw {hand.raw_gesture})"
         x, y = pts[0]
-        _text(img, label, (int(x) - 40, int(y) + 24), color)
+        scale = text_scale(img)
+        _text(img, label, (int(x) - round(80 * scale), int(y) + round(48 * scale)), color, scale)
     if obs.pose is not None:
         pts = _pixels(obs.pose, width, height)
         for a, b in POSE_ARMS:
@@ -118,7 +119,7 @@ def draw_menu(img: np.ndarray, buttons: Sequence[MenuButton], commands: Commands
         if i == mode.hover_button and mode.dwell_progress > 0:
             bar = int(p0[0] + (p1[0] - p0[0]) * min(1.0, mode.dwell_progress))
             cv2.rectangle(img, (p0[0], p1[1] - 6), (bar, p1[1]), (0, 255, 255), -1)
-        _text(img, button.label, (p0[0] + 4, (p0[1] + p1[1]) // 2 + 5))
+        _text(img, button.label, (p0[0] + 4, (p0[1] + p1[1]) // 2 + 5), scale=text_scale(img))
 
 
 def command_lines(commands: Commands) -> list[str]:
@@ -136,7 +137,8 @@ def command_lines(commands: Commands) -> list[str]:
             lines.append(f"arm q=[{' '.join(joints)}] rad" if joints else "arm: no joint commanded")
     if commands.gripper is not None:
         g = commands.gripper
-        lines.append(f"gripper {g.action.name.lower()} {g.opening:.2f}")
+        state = f"{g.action.name.lower()} {g.opening:.2f}" if g.valid else "(none yet)"
+        lines.append(f"gripper {state}")
     if commands.hand is not None:
         h = commands.hand
         names = HAND_CHANNELS if h.n_channels > 1 else ("synergy",)
@@ -150,8 +152,9 @@ def command_lines(commands: Commands) -> list[str]:
 
 @dataclass(frozen=True, slots=True)
 class Panel:
-    """Lines of text on a translucent box. ``anchor``: "bottom-left" (status, commands) or
-    "right" (stacked on the right edge below the menu row, for robot-state panels)."""
+    """Lines of text on a translucent box. ``anchor``: "bottom-left" or "top-left" (status,
+    commands) or "right" (stacked on the right edge below the menu row, for robot-state
+    panels)."""
 
     lines: tuple[tuple[str, tuple[int, int, int]], ...]
     anchor: str = "bottom-left"
@@ -174,22 +177,32 @@ def status_panel(commands: Commands, status: Any, view: str = "") -> Panel:
     return Panel(tuple(lines))
 
 
+def text_scale(img: np.ndarray) -> float:
+    """Font scale for the image: 0.5 at 640 px wide, larger for larger frames (a 1280 px
+    frame shrunk into a GIF stays readable)."""
+    return max(0.5, 0.5 * img.shape[1] / 640)
+
+
 def draw_panel(img: np.ndarray, panel: Panel, top: int | None = None) -> int:
     """Draw ``panel``; returns the y just below it (for stacking)."""
     height, width = img.shape[:2]
-    panel_h = 18 * len(panel.lines) + 10
+    scale = text_scale(img)
+    line = round(36 * scale)
+    panel_h = line * len(panel.lines) + round(20 * scale)
     panel_w = int(width * panel.width)
     if panel.anchor == "right":
         x0, y0 = width - panel_w, int(height * 0.20) if top is None else top
+    elif panel.anchor == "top-left":
+        x0, y0 = 0, 0
     else:
         x0, y0 = 0, height - panel_h
     overlay = img.copy()
     cv2.rectangle(overlay, (x0, y0), (x0 + panel_w, y0 + panel_h), (0, 0, 0), -1)
     cv2.addWeighted(overlay, 0.45, img, 0.55, 0, dst=img)
-    y = y0 + 18
+    y = y0 + line
     for text, color in panel.lines:
-        _text(img, text, (x0 + 8, y), color)
-        y += 18
+        _text(img, text, (x0 + round(16 * scale), y), color, scale)
+        y += line
     return y0 + panel_h + 4
 
 
@@ -212,7 +225,11 @@ def draw_overlay(
     if buttons:
         draw_menu(img, buttons, commands)
     draw_hands(img, obs)
-    draw_panel(img, status_panel(commands, status, "mirror view" if flip_image else ""))
+    status_box = status_panel(commands, status, "mirror view" if flip_image else "")
+    # bottom-left under a hover menu (its buttons use the top row and the bottom-right
+    # corner); otherwise at the top, clear of hands low in the picture
+    anchor = "bottom-left" if buttons else "top-left"
+    draw_panel(img, replace(status_box, anchor=anchor))
     top = None
     for panel in panels:
         top = draw_panel(img, panel, top) if panel.anchor == "right" else draw_panel(img, panel)
