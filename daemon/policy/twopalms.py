@@ -3,8 +3,10 @@
 It fires when, continuously for ``hold_s``:
 
 * both a Left and a Right hand are tracked, each with score >= ``min_score``;
-* both are classified OpenPalm *and* geometrically spread: every fingertip is at least
-  ``spread_ratio`` hand sizes from the palm centre (seed: "all fingertips sufficiently far").
+* both are classified OpenPalm on this frame or by the debounce (so the hold starts on the
+  first palm frame, and a one-frame flicker does not restart it) *and* geometrically
+  spread on this frame: every fingertip is at least ``spread_ratio`` hand sizes from the
+  palm centre (seed: "all fingertips sufficiently far").
   On real MediaPipe output (../shared/data subhih images) open palms measure >= 0.57 and
   fists, pointing and 2-4 finger poses <= 0.43, hence 0.55;
 * both are inside the image: no landmark further than ``-border_margin`` (3 %) past the
@@ -32,7 +34,7 @@ from gesture_teleop.daemon.policy.geometry import (
 
 @dataclass
 class TwoPalmsConfig:
-    hold_s: float = 0.2  # + one debounce frame: 0.23 s of frames, ~0.29 s end to end
+    hold_s: float = 0.2  # from the first palm frame: 6 frames at 30 fps, + the pipeline
     min_score: float = 0.6
     spread_ratio: float = 0.55  # fingertip-to-palm-centre distance / hand size
     min_separation: float = 0.15  # image height units between the palm centres
@@ -55,7 +57,8 @@ class TwoPalmsDetector:
 
     def spread_palm(self, hand: HandObservation, image_size: tuple[int, int]) -> bool:
         cfg = self.config
-        if hand.gesture != Gesture.OPEN_PALM or hand.score < cfg.min_score:
+        palm = Gesture.OPEN_PALM in (hand.gesture, hand.raw_gesture)
+        if not palm or hand.score < cfg.min_score:
             return False
         if not fully_visible(hand.landmarks, cfg.border_margin):
             return False

@@ -7,7 +7,9 @@ frame of the new shape). With the default debounce (enter 2, exit 3) and 30 fps:
 * palm -> fist -> gripper CLOSE: frame k + 1 (was k + 3 through None, plus a frame lost
   to the One Euro filter blending the two shapes);
 * the old mode stops following the hand on frame k itself;
-* two open palms -> back at the menu: k + 1 + hold_s * fps = k + 7 (0.23 s; was 0.53 s).
+* two open palms -> back at the menu: k + hold_s * fps = k + 6 (0.2 s) for two hands that
+  come up open; k + 7 when the pointing hand opens (the One Euro filter's first frame of a
+  shape change is a blend, which the spread check rightly refuses); was k + 16 (0.53 s).
 Wall-clock times with real MediaPipe on real images: bench/e2e.py (switch_and_quit_times).
 """
 
@@ -102,9 +104,11 @@ def test_opening_the_driving_fist_stops_the_base_next_frame_and_never_follows(dr
     assert all(f.base.v == 0.0 and f.base.omega == 0.0 for f in out[k + 1 :])
 
 
-def test_two_palms_quit_in_seven_frames(drive):
-    """Stretch, base active and driving; the pointing hand opens and the other hand comes
-    up open beside it: MENU after one debounce frame + quit.hold_s."""
+@pytest.mark.parametrize("pointer_opens", [False, True])
+def test_two_palms_quit_in_six_or_seven_frames(drive, pointer_opens):
+    """Stretch, base active and driving; two open palms come up (after 0.3 s without hands,
+    or the pointing hand opens and the other hand comes up open beside it): MENU after
+    quit.hold_s from the first frame of both palms."""
     trace = Trace(fps=30)
 
     def tip(x, y, to=None):
@@ -117,12 +121,14 @@ def test_two_palms_quit_in_seven_frames(drive):
     trace.move(0.5, right=tip(0.86, 0.90, (0.5, 0.5)))
     trace.hold(0.3, right=tip(0.5, 0.5))
     trace.move(0.5, right=tip(0.5, 0.5, (0.5, 0.3)))
+    if not pointer_opens:
+        trace.nothing(0.3)
     k = len(trace.observations())
     trace.hold(1.0, right=HandSpec(G.OPEN_PALM, at(0.62, 0.45, FACING)),
                left=HandSpec(G.OPEN_PALM, at(0.30, 0.45, FACING)))  # fmt: skip
     out = drive(trace, "stretch", facing=FACING)
-    assert out[k - 1].mode.mode == TeleopMode.ACTIVE and out[k - 1].base.v > 0.05
+    assert out[k - 1].mode.mode == TeleopMode.ACTIVE
     hold = load_profile_config("stretch").quit.hold_s
     menu = first(out, lambda f: f.mode.mode == TeleopMode.MENU, k)
-    assert menu == k + 1 + round(hold * 30)  # 7 frames = 0.23 s at 30 fps
+    assert menu == k + round(hold * 30) + int(pointer_opens)  # 0.2 s (0.23 s) at 30 fps
     assert all(f.base.v == 0.0 and f.base.omega == 0.0 for f in out[menu:])

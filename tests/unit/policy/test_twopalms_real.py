@@ -1,4 +1,8 @@
-"""The two-palms check on real photos through real MediaPipe and the shipped classifier."""
+"""The two-palms check on real photos through real MediaPipe and the shipped classifier.
+
+Issue 14 shortened the hold (0.5 -> 0.2 s) and lets this frame's label start it; the
+per-frame pair check below is what decides false positives, and it is unchanged: all 15
+two-palm photos pass, none of the 20 two-fist / fist+palm photos."""
 
 from __future__ import annotations
 
@@ -27,8 +31,8 @@ def tracked(shared_data):
         for path, label in sorted(chosen.items()):
             image = cv2.imread(str(shared_data / path))
             hands = tracker.detect(image)
-            for hand in hands:
-                hand.gesture = classifier.classify(hand)[0]
+            for hand in hands:  # a photo: this frame's label is the debounced one too
+                hand.gesture = hand.raw_gesture = classifier.classify(hand)[0]
             result.append((label, hands, (image.shape[1], image.shape[0])))
     finally:
         tracker.close()
