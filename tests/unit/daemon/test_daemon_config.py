@@ -143,3 +143,26 @@ def test_check_config_validates_profile_gains(capsys) -> None:
     assert check_config(None, layer) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "policy.overrides.base.v_max" in err
+
+
+def test_camera_facing_and_preset_settings(capsys) -> None:
+    from gesture_teleop.daemon.pipeline import operator_frame
+    from gesture_teleop.daemon.service import check_config
+
+    config = load_config(None, {}, {})
+    assert config.camera.facing == "operator"  # a webcam in front of the operator
+    assert operator_frame(config).flip_x
+    _, layer = flags("--camera-facing", "scene", "--mirror")
+    config = load_config(None, layer, {})
+    assert config.camera.facing == "scene" and operator_frame(config).flip_x  # scene + mirror
+    config = load_config(None, {}, {"GESTURE_TELEOP_CAMERA_FACING": "scene"})
+    assert not operator_frame(config).flip_x
+    with pytest.raises(ConfigError) as info:
+        load_config(None, {}, {"GESTURE_TELEOP_CAMERA_FACING": "sideways"})
+    assert info.value.key == "camera.facing"
+    _, layer = flags("--preset", "paper", "--profile", "kinova_rh8d")
+    assert check_config(None, layer) == 0
+    _, layer = flags("--preset", "upside_down")
+    assert check_config(None, layer) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "policy.preset" in err and "natural, paper" in err

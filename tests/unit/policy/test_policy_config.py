@@ -50,6 +50,15 @@ def test_overrides_nested_and_dotted(tmp_path):
         ("stretch", {"gripper.open_above": 0.1}, "gripper.open_above"),
         ("stretch", {"safety.estop.hands": "three"}, "safety.estop.hands"),
         ("stretch", {"safety.dt_max": 0.0}, "safety.dt_max"),
+        ("husky_vx300", {"base.sign_omega": 2}, "base.sign_omega"),
+        ("stretch", {"base.sign_v": 0}, "base.sign_v"),
+        ("kinova_rh8d", {"arm.axis_map.x": "second.sideways"}, "arm.axis_map.x"),
+        ("kinova_rh8d", {"arm.axis_map.y": "second.up"}, "arm.axis_map.y"),  # x has it
+        ("kinova_rh8d", {"arm.axis_map": {"w": "none"}}, "arm.axis_map"),
+        ("kinova_softhand", {"arm.gain": [1.0, -1.0, 1.0]}, "arm.gain[1]"),
+        ("husky_vx300", {"safety.engage.settle_frames": 0}, "safety.engage.settle_frames"),
+        ("stretch", {"safety.engage.settle_radius": 0.0}, "safety.engage.settle_radius"),
+        ("husky_vx300", {"preset": "nope"}, "preset"),
     ],
 )
 def test_bad_values_name_their_key(profile, overrides, key):
@@ -75,3 +84,15 @@ def test_calibration_file_replaces_the_calibration(tmp_path):
     (tmp_path / "bad.toml").write_text("[other]\n")
     with pytest.raises(ConfigError, match="calibration_file"):
         build_policy("kinova_rh8d", {"calibration_file": str(tmp_path / "bad.toml")})
+
+
+def test_presets_apply_beneath_the_overrides():
+    natural = load_profile_config("husky_vx300")
+    paper = load_profile_config("husky_vx300", {"preset": "paper"})
+    assert (natural.base.sign_omega, paper.base.sign_omega) == (1, -1)
+    assert (natural.arm.waist_gain, paper.arm.waist_gain) == (-3.0, 3.0)
+    mixed = load_profile_config("husky_vx300", {"preset": "paper", "base.sign_omega": 1})
+    assert mixed.base.sign_omega == 1 and mixed.arm.waist_gain == 3.0  # an override wins
+    kinova = load_profile_config("kinova_softhand", {"preset": "paper"}).arm.axis_map
+    assert kinova == {"x": "primary.up", "y": "second.right", "z": "-primary.right"}
+    assert load_profile_config("stretch", {"preset": "natural"}) == load_profile_config("stretch")
