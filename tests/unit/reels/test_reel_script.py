@@ -51,14 +51,15 @@ def test_committed_scripts_parse_with_the_lead_timings():
     fist = next(t for t in husky.tracks if t.name == "left_fist")
     assert fist.operator_hand == "Left" and fist.gesture is Gesture.CLOSED_FIST
     still, moved = fist.pose_at(fist.keys[1].t - 0.01), fist.pose_at(fist.keys[2].t)
-    assert fist.keys[1].t - fist.keys[0].t == pytest.approx(0.6)  # onset + debounce hold
+    assert fist.keys[1].t - fist.keys[0].t == pytest.approx(0.6)  # it rests: engages, H0
     assert still.y - moved.y == pytest.approx(0.15)  # moves up by 0.15 of the height
     stretch = load_script("stretch_menu")
     point = next(t for t in stretch.tracks if t.gesture is Gesture.POINTING_UP)
     assert point.anchor == 8 and point.operator_hand == "Right"
     base, cont = point.pose_at(1.0), point.pose_at(5.0)
-    assert 0.02 < base.x < 0.22 and 0.02 < base.y < 0.17
-    assert 0.74 < cont.x < 0.98 and 0.82 < cont.y < 0.98
+    # camera coordinates; the menu is laid out in the daemon's mirror view (x -> 1 - x)
+    assert 0.02 < 1 - base.x < 0.22 and 0.02 < base.y < 0.17
+    assert 0.74 < 1 - cont.x < 0.98 and 0.82 < cont.y < 0.98
     palms = [t for t in stretch.tracks if t.gesture is Gesture.OPEN_PALM]
     assert sorted(t.operator_hand for t in palms) == ["Left", "Right"]
 
