@@ -5,7 +5,9 @@
 Works from any image source (camera, video, folder/glob of images). The trace (JSONL, see
 gesture_teleop.daemon.sources.trace) replays without camera or model via
 ``--source trace.jsonl`` in `run`, `classify` or tests. Ctrl-C stops a camera recording;
-everything written so far is kept (one flushed line per frame).
+everything written so far is kept (one flushed line per frame). A trace holds the raw
+camera coordinates the tracker produced: ``camera.facing`` (which way is the operator's
+right) is applied when it is replayed, as for the live camera (docs/POLICIES.md).
 """
 
 from __future__ import annotations

@@ -2,7 +2,9 @@
 
 Coordinates follow MediaPipe: image landmarks are normalized (x right, y down, in
 [0, 1] of the image width/height; z is relative depth with the wrist near 0, same
-scale as x). World landmarks are metres in a hand-centred frame.
+scale as x). World landmarks are metres in a hand-centred frame. The observation the
+policy gets has gone through the operator frame (perception/operator_frame.py): there x
+grows to the operator's own right.
 """
 
 from __future__ import annotations
