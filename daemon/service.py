@@ -61,12 +61,16 @@ def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
     from gesture_teleop.daemon.policy import build_policy
 
     profile, overrides = config.policy.profile, dict(config.policy.overrides)
+    if config.policy.preset:
+        overrides["preset"] = config.policy.preset
     try:
         return build_policy(profile, overrides or None)
     except (ValueError, KeyError, TypeError) as exc:
         key = getattr(exc, "key", "")
         message = getattr(exc, "message", None) or str(exc).strip("'\"")
-        if key:
+        if key == "preset" and config.policy.preset:
+            full = "policy.preset"
+        elif key:
             full = f"policy.overrides.{key}" if overrides else f"policy.{key}"
         else:
             full = "policy.profile" if not overrides else "policy"
@@ -232,12 +236,16 @@ def build_perception_checked(config: DaemonConfig, policy: TeleopPolicy, feed: F
 def open_preview(config: DaemonConfig, policy: TeleopPolicy) -> Any:
     """The preview server, bound before the transport opens: a bad address or a port in
     use is a ConfigError (exit 2, nothing sent)."""
+    from gesture_teleop.daemon.pipeline import operator_frame
     from gesture_teleop.daemon.preview.overlay import menu_buttons
     from gesture_teleop.daemon.preview.server import PreviewServer
 
     try:
         return PreviewServer(
-            config.preview, profile_name=config.policy.profile, buttons=menu_buttons(policy)
+            config.preview,
+            profile_name=config.policy.profile,
+            buttons=menu_buttons(policy),
+            flip_image=operator_frame(config).flip_x,
         )
     except OSError as exc:
         in_use = exc.errno in (errno.EADDRINUSE, errno.EACCES)
@@ -268,6 +276,8 @@ def _run(
     environ: Mapping[str, str],
     signal_flags: SignalFlags,
 ) -> int:
+    from gesture_teleop.daemon.pipeline import operator_frame
+
     policy = build_policy_checked(config)
     feed = build_feed(config)
     notifier = Notifier(environ)
@@ -297,6 +307,7 @@ def _run(
             if problem:  # still nothing sent: not our robot, so no stop either
                 return report(problem, status=EXIT_USAGE)
         log.info("config: %s", config.path or "(defaults, no file)")
+        log.info("operator frame: %s", operator_frame(config).describe())
         publisher = Publisher(transport)
         try:
             if preview is not None:
@@ -371,7 +382,7 @@ class Reloader:
     reload reads (a file that is not UTF-8 or not TOML, bad values, a profile that fails)
     can stop the daemon: every error is one logged line and the old config stays."""
 
-    RESTART_SECTIONS = ("transport", "source", "perception", "preview")
+    RESTART_SECTIONS = ("transport", "source", "camera", "perception", "preview")
 
     def __init__(
         self,

@@ -7,7 +7,9 @@ gesture_teleop.daemon.sources.trace) replays without camera or model via
 ``--source trace.jsonl`` in `run`, `classify` or tests. Ctrl-C stops a camera recording;
 everything written so far is kept (one line per frame, each written whole). A write that
 fails (a full disk) is one line and exit status 1; the file keeps only the complete lines
-before it, so every line in it parses.
+before it, so every line in it parses. A trace holds the raw camera coordinates the
+tracker produced: ``camera.facing`` (which way is the operator's right) is applied when it
+is replayed, as for the live camera (docs/POLICIES.md).
 """
 
 from __future__ import annotations

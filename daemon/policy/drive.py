@@ -1,8 +1,11 @@
 """Planar base driving from a 2D hand displacement, shared by the mobile-base profiles.
 
-(right, up) in normalized image units -> v = gain_v * up, omega = -gain_omega * right,
-each through a deadzone, then acceleration- and speed-limited against the previous
-command (speeding up is limited; slowing down is immediate, see limits.accel_limit).
+(right, up) in the operator's frame (right = the operator's own right, see
+daemon/perception/operator_frame.py) -> v = sign_v * gain_v * up, omega = -sign_omega *
+gain_omega * right, each through a deadzone, then acceleration- and speed-limited against
+the previous command (speeding up is limited; slowing down is immediate, see
+limits.accel_limit). With the default signs (+1) a hand moved up drives forward and a hand
+moved to the operator's right turns the robot right (clockwise, omega < 0, REP-103).
 
 ``v_max`` and ``omega_max`` are bounded at validation by the robot's own limits
 (``robot_v_max``/``robot_omega_max``, set per profile from the robot's published figures)
@@ -31,6 +34,8 @@ class BaseDriveConfig:
     omega_max: float
     accel_v: float
     accel_omega: float
+    sign_v: int = 1  # -1: a hand moved up drives backwards
+    sign_omega: int = 1  # -1: a hand moved to the operator's right turns left
 
     max_deadzone: ClassVar[float] = 0.5
     robot_v_max: ClassVar[float] = LINEAR_SPEED[1]  # m/s, the robot's limit (per profile)
@@ -48,10 +53,12 @@ class BaseDriveConfig:
             why = "the robot's limit" if robot <= wire else "the wire's BaseVelocity range"
             value = getattr(self, key)
             check(value <= limit, key, f"must be <= {limit:g} ({why}), got {value:g}")
+        for key in ("sign_v", "sign_omega"):
+            check(getattr(self, key) in (1, -1), key, f"must be 1 or -1, got {getattr(self, key)}")
 
     def command(self, right: float, up: float, previous: BaseVelocity, dt: float) -> BaseVelocity:
-        v = self.gain_v * deadzone(up, self.deadzone)
-        omega = -self.gain_omega * deadzone(right, self.deadzone) + 0.0
+        v = self.sign_v * self.gain_v * deadzone(up, self.deadzone) + 0.0
+        omega = -self.sign_omega * self.gain_omega * deadzone(right, self.deadzone) + 0.0
         v = clamp(accel_limit(previous.v, v, self.accel_v, dt), -self.v_max, self.v_max)
         omega = clamp(
             accel_limit(previous.omega, omega, self.accel_omega, dt),

@@ -1,4 +1,11 @@
-"""husky_vx300: seed 000's gesture table (left fist drives, right hand runs the arm)."""
+"""husky_vx300: seed 000's gesture table (left fist drives, right hand runs the arm).
+
+Hand displacements are in the operator's frame (+x = the operator's own right, y down;
+daemon/perception/operator_frame.py). A mode engages when its hand may engage and shows
+the mode's gesture, and follows the hand from where it is settled (policy/clutch.py); on a
+frame where the hand is changing gesture nothing follows it (every output holds), so the
+old mode never follows a shape change.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
-from gesture_teleop.daemon.policy.clutch import JumpGuard
+from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard, changing
 from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
@@ -33,6 +40,7 @@ from gesture_teleop.protocol.validation import JOINT
 N_JOINTS = len(ARM_JOINT_ORDER["husky_vx300"])
 JOINT_MASK = (1 << N_JOINTS) - 1
 ARM_GESTURES = (Gesture.POINTING_UP, Gesture.FINGER_GUN, Gesture.THUMB_UP)
+GRIPPER_ACTIONS = {Gesture.OPEN_PALM: GripperAction.OPEN, Gesture.CLOSED_FIST: GripperAction.CLOSE}
 MODE_SUBSYSTEM = {
     Gesture.POINTING_UP: Subsystem.LIFT,
     Gesture.FINGER_GUN: Subsystem.ARM,
@@ -152,8 +160,11 @@ class HuskyVx300Policy(ProfilePolicy):
         self.has_target = False
         self.drive_engaged = False
         self.drive_origin = np.zeros(2)
+        self.drive_anchor = Anchor()
         self.arm_mode: Gesture | None = None
         self.arm_origin = np.zeros(2)
+        self.arm_anchor = Anchor()
+        self.gripper_hand = False  # the right hand is commanding the gripper this frame
         self.q0 = self.q.copy()
         self.p0 = (0.0, 0.0)
         self.p_cmd = (0.0, 0.0)
@@ -188,8 +199,7 @@ class HuskyVx300Policy(ProfilePolicy):
             subsystems |= Subsystem.BASE
         if self.arm_mode is not None:
             subsystems |= MODE_SUBSYSTEM[self.arm_mode]
-        right = hands["Right"]
-        if right is not None and right.gesture in (Gesture.OPEN_PALM, Gesture.CLOSED_FIST):
+        if self.gripper_hand:
             subsystems |= Subsystem.GRIPPER
         self.mode_state = replace(
             self.mode_state,
@@ -213,20 +223,29 @@ class HuskyVx300Policy(ProfilePolicy):
         if not self.drive_engaged:
             self.guards["Left"].reset()
             self.guards["Left"].check(centre)
-            if self.onsets.onset("Left", Gesture.CLOSED_FIST):
+            if self.tracks.may_engage("Left", left):
                 self.drive_engaged = True
+                self.drive_anchor.reset()
                 self.drive_origin = centre
             self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return
+        if changing(left):
+            return  # the fist is changing shape: hold the last command, do not follow
         if not self.guards["Left"].check(centre):
             if self.guards["Left"].tripped:
                 self.drive_engaged = False
+                self.tracks.forget("Left")
                 self.last_base = BaseVelocity(0.0, 0.0, valid=True)
             return  # jump rejected: hold the last output
+        if not self.drive_anchor.update(self.tracks.settled("Left")):
+            self.drive_origin = centre  # H0 stays at the hand until it rests
+            self.last_base = BaseVelocity(0.0, 0.0, valid=True)
+            return
         dx, dy = centre - self.drive_origin
         self.last_base = base.command(float(dx), float(-dy), previous, dt)
 
     def _arm(self, obs: Observation, right: HandObservation | None, dt: float) -> None:
+        self.gripper_hand = False
         if right is None:
             self.arm_mode = None
             self.guards["Right"].reset()
@@ -236,25 +255,32 @@ class HuskyVx300Policy(ProfilePolicy):
         if not guard.check(centre):
             if guard.tripped:
                 self.arm_mode = None
+                self.tracks.forget("Right")
             return  # jump rejected: hold every right-hand output
+        if changing(right):
+            return  # the hand is changing gesture: the old mode stops following it, holds
         gesture = right.gesture
-        if self.onsets.onset("Right", Gesture.OPEN_PALM):
-            self.arm_mode = None  # OpenPalm also resets the hand origin
-            self.last_gripper = Gripper(action=GripperAction.OPEN, opening=1.0, valid=True)
-            return
-        if self.onsets.onset("Right", Gesture.CLOSED_FIST):
-            self.arm_mode = None
-            self.last_gripper = Gripper(action=GripperAction.CLOSE, opening=0.0, valid=True)
+        ready = self.tracks.may_engage("Right", right)
+        if gesture in GRIPPER_ACTIONS:
+            self.arm_mode = None  # OpenPalm (and ClosedFist) also end any arm mode
+            action = GRIPPER_ACTIONS[gesture]
+            held = self.last_gripper
+            self.gripper_hand = ready
+            if ready and (held is None or not held.valid or held.action != action):
+                opening = 1.0 if action == GripperAction.OPEN else 0.0
+                self.last_gripper = Gripper(action=action, opening=opening, valid=True)
             return
         if gesture not in ARM_GESTURES:
             self.arm_mode = None
             return
         if self.arm_mode != gesture:
-            if not self.onsets.onset("Right", gesture):
-                self.arm_mode = None  # appeared already in the gesture: no engagement
+            if not ready:
+                self.arm_mode = None  # not armed yet (or blocked): no engagement
                 return
             self.arm_mode = gesture
-            self.arm_origin = centre
+            self.arm_anchor.reset()
+        if not self.arm_anchor.update(self.tracks.settled("Right")):
+            self.arm_origin = centre  # origins stay at the hand (and the arm holds) until it rests
             self.q0 = self.q.copy()
             self.p0 = self.ik.forward(self.q0[1], self.q0[2])
             self.p_cmd = self.p0
