@@ -22,6 +22,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gesture_teleop.protocol.messages import (
     COMMAND_TYPES,
@@ -44,6 +45,9 @@ from gesture_teleop.sim_endpoint.snapshot import write_snapshot
 from gesture_teleop.sim_endpoint.state import build_state
 from gesture_teleop.sim_endpoint.watchdog import EStopLatch, Watchdog
 from gesture_teleop.sim_endpoint.world import World
+
+if TYPE_CHECKING:
+    from gesture_teleop.sim_endpoint.recorder.sampler import Recorder
 
 STOPPED = BaseVelocity(v=0.0, omega=0.0)
 
@@ -95,6 +99,7 @@ class Endpoint:
         *,
         robot: RobotController | None = None,
         scene: Scene | None = None,
+        recorder: Recorder | None = None,
     ) -> None:
         self.config = config
         self.transport = transport
@@ -118,6 +123,8 @@ class Endpoint:
         self._snapshot_requested = False
         self._next_snapshot = config.snapshot_every_s
         self._next_state = 1.0 / config.state_rate_hz
+        # Recording hook (sim_endpoint/recorder/): sees each accepted command and each tick.
+        self.recorder = recorder.attach(self) if recorder is not None else None
         if transport is not None:
             transport.subscribe(self.handle, COMMAND_TYPES)
 
@@ -138,6 +145,8 @@ class Endpoint:
         if not msg.valid or not _finite(msg):
             self.stats.ignored_invalid += 1
             return
+        if self.recorder is not None:
+            self.recorder.on_message(msg, self.sim_time)
         if isinstance(msg, EStop):
             if msg.engaged:
                 self.estop.engage()
@@ -194,6 +203,8 @@ class Endpoint:
             self.robot.apply_base(STOPPED, self.dt)
         self._was_ok = wd is WatchdogState.OK and not self.estop.engaged
         self.world.step()
+        if self.recorder is not None:
+            self.recorder.on_tick(self)
         if self._pending_receipts:
             actuated = time.perf_counter()
             self.stats.apply_latency_s.extend(actuated - t for t in self._pending_receipts)

@@ -30,6 +30,18 @@ class RobotReadout:
     ik_clamped: bool
 
 
+@dataclass(frozen=True, slots=True)
+class RobotTargets:
+    """What the controller drives toward right now, after its limits: the command set in
+    force at this tick (recorded as a dataset's ``action``; SI units like RobotReadout)."""
+
+    base_v: float  # the twist after the speed/acceleration limiter (0 for a fixed base)
+    base_omega: float
+    joint_targets: tuple[float, ...]  # clipped joint targets (IK solved), in command order
+    gripper_opening: float | None  # 0..1 target of a parallel gripper; None: no gripper
+    hand_targets: tuple[float, ...]  # hand actuator targets in HAND_CHANNELS order (may be empty)
+
+
 class RobotController(ABC):
     """Emulates one robot as its real controller would: limits, rates, timeouts."""
 
@@ -69,6 +81,10 @@ class RobotController(ABC):
 
     @abstractmethod
     def read_state(self) -> RobotReadout: ...
+
+    @abstractmethod
+    def targets(self) -> RobotTargets:
+        """The current targets after limits (what `--record-dataset` records as the action)."""
 
     def emergency_stop(self) -> None:
         """E-stop: stop every motor now (wheels braked, arm/gripper/hand held). Called once

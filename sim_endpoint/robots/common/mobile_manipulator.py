@@ -29,7 +29,7 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
 )
-from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout
+from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout, RobotTargets
 from gesture_teleop.sim_endpoint.robots.common.diff_drive import DiffDrive, TwistLimits
 from gesture_teleop.sim_endpoint.robots.common.ik import ShadowIK
 
@@ -347,4 +347,16 @@ class MobileManipulatorController(RobotController):
             gripper_opening=min(1.0, max(0.0, self.gripper_opening())),
             hand_positions=(),
             ik_clamped=self.ik_clamped,
+        )
+
+    def targets(self) -> RobotTargets:
+        openings = [
+            f.opening_of(q) for f, q in zip(self.spec.fingers, self.finger_targets, strict=True)
+        ]
+        return RobotTargets(
+            base_v=self.drive.v,
+            base_omega=self.drive.omega,
+            joint_targets=tuple(float(q) for q in self.arm_targets),
+            gripper_opening=min(1.0, max(0.0, sum(openings) / len(openings))),
+            hand_targets=(),
         )

@@ -23,7 +23,7 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
 )
-from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout
+from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout, RobotTargets
 from gesture_teleop.sim_endpoint.robots.kinova_gen3 import urdf_builder
 from gesture_teleop.sim_endpoint.robots.kinova_gen3.hands import HandModel
 from gesture_teleop.sim_endpoint.robots.kinova_gen3.ik import GhostIK, IKResult
@@ -363,6 +363,16 @@ class KinovaGen3Controller(RobotController):
             gripper_opening=float(min(max(1.0 - np.mean(fingers), 0.0), 1.0)),
             hand_positions=hand,
             ik_clamped=self.ik_clamped,
+        )
+
+    def targets(self) -> RobotTargets:
+        """Gripper messages act on the hand's fingers, so the hand targets carry them."""
+        return RobotTargets(
+            base_v=0.0,
+            base_omega=0.0,
+            joint_targets=tuple(float(q) for q in self.arm_target),
+            gripper_opening=None,
+            hand_targets=tuple(float(v) for v in self.hand_target),
         )
 
     def __del__(self) -> None:
