@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import logging
 import os
 import signal
@@ -94,9 +95,78 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--duration", type=float, default=None, metavar="S", help="stop after S sim seconds"
     )
+    add_record_arguments(parser)
     parser.add_argument("--pidfile", type=Path, default=None, help="write the process id here")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
+
+
+def add_record_arguments(parser: argparse.ArgumentParser) -> None:
+    rec = parser.add_argument_group("recording (docs/RECORDING.md; needs the `record` extra)")
+    rec.add_argument(
+        "--record-dataset",
+        type=Path,
+        metavar="DIR",
+        help="write a LeRobot v3 dataset of the operator's episodes into DIR (new or empty)",
+    )
+    rec.add_argument("--task", metavar="TEXT", default="", help="the dataset's task text")
+    rec.add_argument(
+        "--record-mcap", type=Path, metavar="FILE", help="write an MCAP session log (Foxglove)"
+    )
+    rec.add_argument("--record-fps", type=int, default=30, metavar="N", help="frame rate (30)")
+    rec.add_argument(
+        "--record-image-size", default="160x120", metavar="WxH", help="camera images (160x120)"
+    )
+    rec.add_argument(
+        "--keep-failed",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="keep episodes that end without the scene's success (default: keep)",
+    )
+    rec.add_argument(
+        "--episode-timeout", type=float, default=120.0, metavar="S", help="end an episode after S"
+    )
+    rec.add_argument(
+        "--episode-end-idle",
+        type=float,
+        default=3.0,
+        metavar="S",
+        help="end an episode when the operator has not been engaged for S (3)",
+    )
+    rec.add_argument(
+        "--video-codec", choices=("libsvtav1", "h264", "hevc"), default="libsvtav1", help="(av1)"
+    )
+
+
+def record_config(args: argparse.Namespace):
+    """The recorder settings from the flags, or None; ValueError names what is wrong."""
+    if args.record_dataset is None and args.record_mcap is None:
+        if args.task:
+            raise ValueError("--task needs --record-dataset")
+        return None
+    missing = [m for m in ("pyarrow", "av", "mcap") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(
+            f"recording needs the `record` extra (missing: {', '.join(missing)}): "
+            "pip install 'gesture-teleop[record]'"
+        )
+    from gesture_teleop.sim_endpoint.recorder import RecordConfig
+    from gesture_teleop.sim_endpoint.recorder.config import parse_size
+    from gesture_teleop.sim_endpoint.recorder.episodes import EpisodeRules
+    from gesture_teleop.sim_endpoint.recorder.video import VideoSettings
+
+    config = RecordConfig(
+        dataset_dir=args.record_dataset,
+        task=args.task,
+        mcap_path=args.record_mcap,
+        fps=args.record_fps,
+        image_size=parse_size(args.record_image_size),
+        keep_failed=args.keep_failed,
+        episodes=EpisodeRules(timeout_s=args.episode_timeout, idle_end_s=args.episode_end_idle),
+        video=VideoSettings(codec=args.video_codec),
+    )
+    config.check_paths()
+    return config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             snapshot_dir=args.snapshot_dir,
             duration_s=args.duration,
         )
+        recording = record_config(args)
+        if recording is not None:
+            recording.check_against(config.physics_hz)
     except ValueError as exc:
         parser.error(str(exc))
     try:
@@ -135,9 +208,14 @@ def main(argv: list[str] | None = None) -> int:
         log.error("cannot open the %s transport: %s", args.transport, exc)
         return 2
     endpoint = None
+    recorder = None
     notifier = Notifier()
     try:
-        endpoint = Endpoint(config, transport)
+        if recording is not None:
+            from gesture_teleop.sim_endpoint.recorder import Recorder
+
+            recorder = Recorder(recording)
+        endpoint = Endpoint(config, transport, recorder=recorder)
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGUSR1, lambda *_: endpoint.request_snapshot())
@@ -168,12 +246,33 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 0
     finally:
+        if recorder is not None:
+            log_recording(recorder.close())
         if endpoint is not None:
             endpoint.close()
         transport.close()
         if args.pidfile:
             with contextlib.suppress(OSError):
                 args.pidfile.unlink()
+
+
+def log_recording(summary: dict) -> None:
+    if "episodes" in summary:
+        log.info(
+            "dataset %s: %d episodes (%d succeeded, %d discarded), %d frames at %d fps, "
+            "%d frames dropped",
+            summary["root"],
+            summary["episodes"],
+            summary["successes"],
+            summary["discarded"],
+            summary["frames"],
+            summary["fps"],
+            summary.get("frames_dropped", 0) + summary.get("dropped_frames", 0),
+        )
+    if "mcap" in summary:
+        log.info("session log %s: %d messages", summary["mcap"], summary["mcap_messages"])
+    if "error" in summary:
+        log.error("recording failed: %s", summary["error"])
 
 
 if __name__ == "__main__":
