@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from gesture_teleop.protocol.messages import (
     ArmMode,
     ArmTarget,
@@ -63,7 +62,7 @@ def record_kinova(root: Path, mcap: Path | None, *, seconds: float, keep_failed=
     endpoint's own world, as the picture the dataset must hold for that tick."""
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
-    from gesture_teleop.sim_endpoint.recorder import Recorder, RecordConfig
+    from gesture_teleop.sim_endpoint.recorder import RecordConfig, Recorder
     from gesture_teleop.sim_endpoint.recorder.episodes import EpisodeRules
     from gesture_teleop.sim_endpoint.snapshot import render
 
