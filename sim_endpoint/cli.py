@@ -180,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     from gesture_teleop.protocol.transports import transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
+    from gesture_teleop.sim_endpoint.recorder.sampler import Recorder, RecorderError
 
     if args.gui and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--gui needs a display (DISPLAY is not set)")
@@ -212,10 +213,13 @@ def main(argv: list[str] | None = None) -> int:
     notifier = Notifier()
     try:
         if recording is not None:
-            from gesture_teleop.sim_endpoint.recorder import Recorder
-
             recorder = Recorder(recording)
-        endpoint = Endpoint(config, transport, recorder=recorder)
+        try:
+            endpoint = Endpoint(config, transport, recorder=recorder)
+        except RecorderError as exc:
+            log.error("%s", exc)
+            recorder = None
+            return 1
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGUSR1, lambda *_: endpoint.request_snapshot())

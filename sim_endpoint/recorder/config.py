@@ -25,6 +25,7 @@ class RecordConfig:
     video: VideoSettings = field(default_factory=VideoSettings)
     jpeg_quality: int = 80  # MCAP camera frames
     queue_frames: int = 90  # frames in flight to the worker (3 s at 30 Hz) before drops
+    start_timeout_s: float = 60.0  # the worker's start-up (imports, its world, its files)
 
     def __post_init__(self) -> None:
         if self.dataset_dir is None and self.mcap_path is None:

@@ -32,6 +32,10 @@ from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadou
 log = logging.getLogger(__name__)
 
 
+class RecorderError(RuntimeError):
+    """Recording could not start (the worker failed or did not come up)."""
+
+
 class TickView(Protocol):
     """What the hook reads from the endpoint after a physics step."""
 
@@ -113,7 +117,24 @@ class Recorder:
                 daemon=True,
             )
             self._process.start()
+            self._wait_ready(cfg.start_timeout_s)
         return self
+
+    def _wait_ready(self, timeout_s: float) -> None:
+        """The worker has built its world and opened its files: frames can flow. Waiting
+        here (before the endpoint goes live) keeps the first episode whole."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                reply = self._outbox.get(timeout=0.5)
+                break
+            except queue.Empty:
+                if not self._process.is_alive() or time.monotonic() > deadline:
+                    self._process.kill()
+                    raise RecorderError("the recorder's worker did not start") from None
+        if not reply.get("ready"):
+            self._process.join(timeout=5)
+            raise RecorderError(f"the recorder could not start: {reply.get('error', reply)}")
 
     # -- the hook -------------------------------------------------------------------------------
 

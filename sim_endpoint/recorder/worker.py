@@ -115,6 +115,7 @@ def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
     worker = None
     try:
         worker = Worker(spec)
+        outbox.put({"ready": True})
         while True:
             item = inbox.get()
             kind = item[0]
@@ -127,7 +128,7 @@ def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
                 return
     except Exception as exc:
         log.error("recording failed: %s\n%s", exc, traceback.format_exc())
-        summary = {"error": str(exc)}
+        summary = {"error": f"{type(exc).__name__}: {exc}"}
         if worker is not None:
             try:
                 summary.update(worker.close("stopped"))
