@@ -5,6 +5,7 @@ operator lets go; the dataset loads with the LeRobot reader, the MCAP log with `
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import pytest
@@ -73,7 +74,7 @@ def test_operator_episodes_over_lcm_become_a_lerobot_dataset_and_an_mcap_log(sim
     import pyarrow.parquet as pq
 
     stamps = pq.read_table(dataset / "data/chunk-000/file-000.parquet")["timestamp"].to_pylist()
-    gaps = sum(round((b - a) * 30) - 1 for a, b in zip(stamps, stamps[1:], strict=False))
+    gaps = sum(round((b - a) * 30) - 1 for a, b in itertools.pairwise(stamps))
     assert gaps == episode["dropped_frames"] < len(stamps) / 4
     # engaged at ~0.5 s of the drive script, success ~6 s later (the lift)
     assert 4.5 * 30 < ds.num_frames < 12 * 30, ds.num_frames

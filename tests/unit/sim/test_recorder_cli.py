@@ -4,7 +4,6 @@ anything starts."""
 from __future__ import annotations
 
 import pytest
-
 from gesture_teleop.sim_endpoint.cli import main
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from gesture_teleop.protocol.messages import ModeState, ProfileId, Subsystem, TeleopMode
 from gesture_teleop.sim_endpoint.recorder.episodes import EndReason, EpisodeRules, EpisodeTracker
 
@@ -62,7 +61,7 @@ def test_the_operator_letting_go_ends_it_after_idle_end_s_as_a_failure():
     starts, ends = boundaries(run(tracker, stream, seconds=8))
     assert starts == [pytest.approx(0.5, abs=DT)]
     assert ends == [(pytest.approx(4.0 - DT + 2.0, abs=DT), EndReason.OPERATOR)]
-    assert not ends[0][1] == EndReason.SUCCESS
+    assert ends[0][1] != EndReason.SUCCESS
 
 
 def test_stretch_two_palms_quit_to_the_menu_ends_it():
@@ -76,7 +75,7 @@ def test_stretch_two_palms_quit_to_the_menu_ends_it():
 def test_a_daemon_that_stops_sending_ends_the_episode():
     tracker = EpisodeTracker(EpisodeRules(idle_end_s=1.0))
     stream = lambda t: ACTIVE if t < 2.0 else None  # noqa: E731  (last ModeState: ACTIVE)
-    starts, ends = boundaries(run(tracker, stream, seconds=5))
+    _starts, ends = boundaries(run(tracker, stream, seconds=5))
     assert ends == [(pytest.approx(3.0 - DT, abs=DT), EndReason.OPERATOR)]
 
 
