@@ -166,6 +166,19 @@ class PreviewConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RecordConfig:
+    mcap: str = ""  # MCAP session log file ("" : none); needs the `record` extra
+    mcap_image_fps: float = 10.0  # operator camera frames in the log, at most (0: none)
+    mcap_jpeg_quality: int = 75
+
+    def __post_init__(self) -> None:
+        fps = self.mcap_image_fps
+        _require(math.isfinite(fps) and 0 <= fps <= 60, "record.mcap_image_fps", "must be 0..60")
+        quality = self.mcap_jpeg_quality
+        _require(10 <= quality <= 100, "record.mcap_jpeg_quality", "must be in 10..100")
+
+
+@dataclass(frozen=True, slots=True)
 class ServiceConfig:
     log_level: str = "info"
     status_interval_s: float = 1.0  # systemd STATUS= and the log line
@@ -184,6 +197,7 @@ SECTIONS: dict[str, type] = {
     "policy": PolicyConfig,
     "loop": LoopConfig,
     "preview": PreviewConfig,
+    "record": RecordConfig,
     "service": ServiceConfig,
 }
 
@@ -196,6 +210,7 @@ class DaemonConfig:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
     preview: PreviewConfig = field(default_factory=PreviewConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
     service: ServiceConfig = field(default_factory=ServiceConfig)
     path: str = ""  # the file it was read from, "" for none
 

@@ -173,6 +173,7 @@ class TeleopLoop:
         notifier: Notify | None = None,
         flags: Flags | None = None,
         preview: PreviewSink | None = None,
+        recorder: PreviewSink | None = None,
         on_reload: Callable[[TeleopLoop], None] | None = None,
         stall_after_s: float | None = None,
         ready_timeout_s: float = 5.0,
@@ -190,6 +191,7 @@ class TeleopLoop:
         self.notifier: Notify = notifier or _NullNotify()
         self.flags: Flags = flags or _NullFlags()
         self.preview = preview
+        self.recorder = recorder  # the MCAP session log (daemon/mcap_sink.py), same hand-over
         self.on_reload = on_reload
         self.stall_after_s = stall_after_s
         self.ready_timeout_s = ready_timeout_s
@@ -241,8 +243,11 @@ class TeleopLoop:
         stats.hands_tracked = len(perceived.observation.hands)
         stats.fps.add(self.clock())
         self.mode = commands.mode.mode
-        if self.preview is not None:
-            self.preview.offer(frame, perceived, commands, self.snapshot(self.clock()))
+        if self.preview is not None or self.recorder is not None:
+            status = self.snapshot(self.clock())
+            for sink in (self.preview, self.recorder):
+                if sink is not None:
+                    sink.offer(frame, perceived, commands, status)
         return commands
 
     def _next_commands(self, deadline: float) -> tuple[Frame | None, Commands | None, bool]:

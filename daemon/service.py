@@ -12,6 +12,7 @@ import logging
 import os
 import sys
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from gesture_teleop.daemon.config import ConfigError, DaemonConfig, Layer, load_config
@@ -167,6 +168,9 @@ def _run(
         if signal_flags.stop_requested:  # signalled while the models loaded: nothing was sent
             log.info("stopped during start-up")
             return 0
+        recorder = open_mcap_sink(config)
+        if recorder is not None:
+            closers.append(recorder.close)
         # Nothing has been sent until here.
         transport = open_transport(config.transport.name, **config.transport_options())
         closers.append(transport.close)
@@ -194,6 +198,7 @@ def _run(
             notifier=notifier,
             flags=signal_flags,
             preview=preview,
+            recorder=recorder,
             on_reload=Reloader(config, config_path, flags, environ, notifier),
             stall_after_s=float(stall) if stall else None,
             ready_timeout_s=config.service.ready_timeout_s,
@@ -217,13 +222,37 @@ def _run(
                 log.debug("close failed", exc_info=True)
 
 
+def open_mcap_sink(config: DaemonConfig):
+    """The `--record-mcap` log, opened before anything is sent (a bad path is a config
+    error, exit 2)."""
+    if not config.record.mcap:
+        return None
+    import importlib.util
+
+    if importlib.util.find_spec("mcap") is None:
+        raise ConfigError("record.mcap", "needs the `record` extra (the mcap package)")
+    from gesture_teleop.daemon.mcap_sink import McapSink
+
+    try:
+        sink = McapSink(
+            Path(config.record.mcap),
+            profile_name=config.policy.profile,
+            image_fps=config.record.mcap_image_fps,
+            jpeg_quality=config.record.mcap_jpeg_quality,
+        )
+    except OSError as exc:
+        raise ConfigError("record.mcap", f"cannot write {config.record.mcap}: {exc}") from None
+    log.info("MCAP session log: %s", config.record.mcap)
+    return sink.start()
+
+
 class Reloader:
     """SIGHUP: re-read file + environment (+ the original flags). A valid new config
     replaces the loop settings and, if the profile or its gains changed, the policy (after
     a stop from the old one). A bad one is refused and the old config kept, with the reason
     logged. Transport, source, perception and preview changes need a restart."""
 
-    RESTART_SECTIONS = ("transport", "source", "perception", "preview")
+    RESTART_SECTIONS = ("transport", "source", "perception", "preview", "record")
 
     def __init__(
         self,

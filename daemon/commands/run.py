@@ -38,6 +38,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "as_fast_as_possible": ("loop", "as_fast_as_possible"),
     "preview_port": ("preview", "port"),
     "preview_bind": ("preview", "bind"),
+    "record_mcap": ("record", "mcap"),
     "log_level": ("service", "log_level"),
 }
 
@@ -102,6 +103,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--preview-port", type=int, metavar="PORT", help="serve the preview (0 = off, default)"
     )
     group.add_argument("--preview-bind", metavar="ADDR", help="preview address (127.0.0.1)")
+    group.add_argument(
+        "--record-mcap",
+        metavar="FILE",
+        help="write an MCAP session log: landmarks, gestures, modes, commands, camera "
+        "(docs/RECORDING.md; needs the `record` extra)",
+    )
     group.add_argument("--log-level", choices=("debug", "info", "warning", "error"))
     group.add_argument(
         "--check-config",
