@@ -37,6 +37,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import recordings  # demo/recordings.py, beside this script
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 BIN = Path(sys.executable).parent
@@ -58,6 +60,7 @@ class Scenario:
     mirror: bool = False
     truth: Path | None = None
     daemon_extra: tuple[str, ...] = ()
+    task: str = ""  # the recorded dataset's task text (demo/recordings.py)
 
 
 @dataclass
@@ -209,6 +212,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
                 (3.2, 6.6),
                 "husky_vx300 on the committed landmark trace (no ../shared/data here): "
                 "left fist up -> drive forward; right open palm -> fist -> gripper closes",
+                task="drive the husky forward, then close the gripper",
             )
         ]
     os.environ.setdefault("GESTURE_TELEOP_DATA", str(data_dir))
@@ -226,6 +230,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
             "husky_vx300 on the husky_drive reel (real hand photos moved along scripted "
             "paths): left fist up -> drive forward; right open palm -> fist -> gripper closes",
             truth=Path(reel.truth),
+            task="drive the husky forward, then close the gripper",
         )
     ]
     video = data_dir / FINGER_VIDEO
@@ -240,6 +245,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool) -> list[Scenario]:
                 (7.0, 14.0),
                 "kinova_rh8d on the real finger-flexing video (dex-retargeting's "
                 "human_hand_video.mp4): RH8D fingers follow the operator's fingers",
+                task="flex the RH8D's fingers as the operator does",
             )
         )
     return result
@@ -274,7 +280,8 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     wait_until(bus_path.exists, 20, "the bus recorder", [recorder])
     sim = bus.start(
         [str(BIN / "gesture-sim"), *lcm, "--robot", scenario.robot, "--realtime",
-         "--snapshot-dir", str(raw_snaps)],
+         "--snapshot-dir", str(raw_snaps),
+         *recordings.sim_record_args(out, scenario.name, scenario.task or scenario.description)],
         work / "sim.log",
     )  # fmt: skip
     wait_until(lambda: tail.first("RobotState") is not None, MAX_WAIT_S, "RobotState", [sim])
@@ -305,7 +312,7 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     daemon_done = time.time()
     time.sleep(1.5)  # the endpoint settles on the daemon's final stop
     snaps.take("after")
-    sim_rc = stop_process(sim)
+    sim_rc = stop_process(sim, timeout=recordings.STOP_TIMEOUT_S)
     recorder_rc = stop_process(recorder)
     return {
         "scenario": scenario,
@@ -331,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
 
     began = time.monotonic()
     sys.path.insert(0, str(HERE))
+
     import report
 
     data_dir = None if args.trace else find_data_dir()
@@ -350,6 +358,7 @@ def main(argv: list[str] | None = None) -> int:
             run.update(report.write_scenario_report(run, out))
             runs.append(run)
             print(run["summary_text"])
+            print(recordings.summary_line(recordings.dataset_dir(out, scenario.name)))
     finally:
         bus.close()
     wall = time.monotonic() - began

@@ -24,7 +24,9 @@ class RecordConfig:
     episodes: EpisodeRules = field(default_factory=EpisodeRules)
     video: VideoSettings = field(default_factory=VideoSettings)
     jpeg_quality: int = 80  # MCAP camera frames
-    queue_frames: int = 90  # frames in flight to the worker (3 s at 30 Hz) before drops
+    # Frames in flight to the worker before drops. A frame is ~2 kB (poses, not pictures),
+    # so 30 s of backlog costs little and lets a worker starved for a while catch up.
+    queue_seconds: float = 30.0
     start_timeout_s: float = 60.0  # the worker's start-up (imports, its world, its files)
 
     def __post_init__(self) -> None:
@@ -39,8 +41,12 @@ class RecordConfig:
             raise ValueError(f"image size must be even, 64x64..1280x960, got {width}x{height}")
         if not 10 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg quality must be in 10..100, got {self.jpeg_quality}")
-        if self.queue_frames < 1:
-            raise ValueError("queue_frames must be >= 1")
+        if not 0.1 <= self.queue_seconds <= 600:
+            raise ValueError(f"queue_seconds must be in 0.1..600, got {self.queue_seconds}")
+
+    @property
+    def queue_frames(self) -> int:
+        return max(1, round(self.queue_seconds * self.fps))
 
     def check_against(self, physics_hz: int) -> None:
         """Frames fall on physics ticks: fps must divide the physics rate."""

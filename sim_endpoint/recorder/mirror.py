@@ -2,7 +2,7 @@
 
 TinyRenderer takes 10-35 ms of CPU for one small frame (docs/BENCHMARKS.md), and PyBullet
 holds the GIL while it renders, so rendering in the endpoint's process would stall physics.
-Instead the endpoint reads every body's pose and joint angles (`read_poses`, ~0.05 ms) and
+Instead the endpoint reads every moving body's pose and joint angles (`PoseReader`, ~0.05 ms) and
 the worker sets them on its own copy of the world, built from the same robot and scene
 classes in the same order (same body ids), then renders that: the same picture, since a
 picture depends on the link poses alone.
@@ -19,19 +19,32 @@ from gesture_teleop.sim_endpoint.snapshot import render
 Poses = list[tuple[int, tuple[float, ...], tuple[float, ...], tuple[float, ...]]]
 
 
-def read_poses(client: int) -> Poses:
-    out: Poses = []
-    for i in range(p.getNumBodies(physicsClientId=client)):
-        body = p.getBodyUniqueId(i, physicsClientId=client)
-        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-        n = p.getNumJoints(body, physicsClientId=client)
-        joints = (
-            tuple(s[0] for s in p.getJointStates(body, range(n), physicsClientId=client))
-            if n
-            else ()
-        )
-        out.append((body, tuple(pos), tuple(orn), joints))
-    return out
+class PoseReader:
+    """Reads the pose of every body that can move. Bodies with a fixed, massless base and no
+    joints (the ground, tables, markers) never move, and the mirror has them in place."""
+
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self.bodies: list[tuple[int, tuple[int, ...]]] = []
+        for i in range(p.getNumBodies(physicsClientId=client)):
+            body = p.getBodyUniqueId(i, physicsClientId=client)
+            n = p.getNumJoints(body, physicsClientId=client)
+            static = n == 0 and p.getDynamicsInfo(body, -1, physicsClientId=client)[0] == 0
+            if not static:
+                self.bodies.append((body, tuple(range(n))))
+
+    def read(self) -> Poses:
+        client = self.client
+        out: Poses = []
+        for body, joints in self.bodies:
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            angles = (
+                tuple(s[0] for s in p.getJointStates(body, joints, physicsClientId=client))
+                if joints
+                else ()
+            )
+            out.append((body, pos, orn, angles))
+        return out
 
 
 class MirrorWorld:

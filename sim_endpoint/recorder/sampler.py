@@ -26,10 +26,13 @@ from gesture_teleop.protocol.messages import Message, ModeState, WatchdogState
 from gesture_teleop.sim_endpoint.recorder.config import RecordConfig
 from gesture_teleop.sim_endpoint.recorder.episodes import EpisodeTracker
 from gesture_teleop.sim_endpoint.recorder.layout import Layout, build_layout
-from gesture_teleop.sim_endpoint.recorder.mirror import Poses, read_poses
+from gesture_teleop.sim_endpoint.recorder.mirror import PoseReader, Poses
 from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout
 
 log = logging.getLogger(__name__)
+
+
+MAX_BATCHED_MESSAGES = 1000  # commands held for the MCAP log between two frames
 
 
 class RecorderError(RuntimeError):
@@ -65,13 +68,14 @@ class FrameRecord:
     episode: int | None  # the episode this frame belongs to (None: not recording)
     episode_frame: int = 0  # frame number since that episode began
     ended: str | None = None  # set on an episode's last frame: its end reason
+    messages: list = field(default_factory=list)  # (msg, sim_time, wall_ns) since the last
 
 
 @dataclass
 class RecorderStats:
     frames_sent: int = 0
     frames_dropped: int = 0  # dataset frames lost because the worker was behind
-    messages_dropped: int = 0  # MCAP command messages lost the same way
+    messages_dropped: int = 0  # MCAP command messages lost with their frame
     episodes_started: int = 0
     worker_failed: bool = False
     summary: dict = field(default_factory=dict)
@@ -90,6 +94,9 @@ class Recorder:
         self._episode: int | None = None
         self._episode_start_frame = 0
         self._pending: deque[tuple] = deque()
+        self._messages: list[tuple] = []  # for the MCAP log, sent with the next frame
+        self._poses: PoseReader | None = None
+        self._next_alive_check = 0.0
         self._process: Any = None
         self._inbox: Any = None
         self._outbox: Any = None
@@ -105,6 +112,7 @@ class Recorder:
         self._every = physics_hz // cfg.fps
         self._blocking = not endpoint.config.realtime
         self.layout = build_layout(endpoint.robot, endpoint.world.scene, cfg.image_size)
+        self._poses = PoseReader(endpoint.world.client)
         spec = WorkerSpec(config=cfg, layout=self.layout, physics_hz=physics_hz)
         if start_worker:
             ctx = mp.get_context("spawn")  # a fresh interpreter: no PyBullet state inherited
@@ -142,8 +150,8 @@ class Recorder:
         """A command the endpoint accepted (valid and finite)."""
         if isinstance(msg, ModeState):
             self.tracker.on_mode(msg, sim_time)
-        if self.config.mcap_path is not None:
-            self._offer(("message", msg, sim_time, time.time_ns()), droppable=True, frame=False)
+        if self.config.mcap_path is not None and len(self._messages) < MAX_BATCHED_MESSAGES:
+            self._messages.append((msg, sim_time, time.time_ns()))
 
     def on_tick(self, endpoint: TickView) -> None:
         tick = endpoint.world.tick
@@ -156,7 +164,7 @@ class Recorder:
         assert layout is not None
         robot = endpoint.robot
         t = endpoint.sim_time
-        success = endpoint.world.task_success()
+        success = self._task_success(endpoint)
         estop = bool(endpoint.estop.engaged)
         decision = self.tracker.update(t, success=success, estop=estop)
         if decision.started:
@@ -174,26 +182,38 @@ class Recorder:
             state=layout.state(readout),
             action=layout.action(robot.targets()),
             readout=readout,
-            poses=read_poses(endpoint.world.client),
+            poses=self._poses.read(),
             success=success,
             estop=estop,
             watchdog=endpoint.watchdog_state(),
             episode=self._episode if decision.record else None,
             episode_frame=frame - self._episode_start_frame,
             ended=decision.ended.value if decision.ended is not None else None,
+            messages=self._messages,
         )
+        self._messages = []
         if decision.ended is not None:
             self._episode = None
         must_arrive = decision.started or decision.ended is not None
-        self._offer(("frame", record), droppable=not must_arrive, frame=True)
+        self._offer(("frame", record), droppable=not must_arrive)
 
-    def _offer(self, item: tuple, *, droppable: bool, frame: bool) -> None:
+    @staticmethod
+    def _task_success(endpoint: TickView) -> bool:
+        """The scene's check as the endpoint last published it (RobotState.task_success, at
+        most one state period old): some scenes' checks cost more than the rest of a frame."""
+        state = getattr(endpoint, "last_state", None)
+        return state.task_success if state is not None else endpoint.world.task_success()
+
+    def _offer(self, item: tuple, *, droppable: bool) -> None:
         if self._inbox is None or self.stats.worker_failed:
             return
-        if self._process is not None and not self._process.is_alive():
-            self.stats.worker_failed = True
-            log.error("the recorder's worker has exited: recording stopped (the robot runs on)")
-            return
+        now = time.monotonic()
+        if self._process is not None and now >= self._next_alive_check:
+            self._next_alive_check = now + 1.0
+            if not self._process.is_alive():
+                self.stats.worker_failed = True
+                log.error("the recorder's worker has exited: recording stopped (the robot runs on)")
+                return
         while self._pending:  # an episode boundary the worker has not received yet goes first
             try:
                 self._inbox.put_nowait(self._pending[0])
@@ -210,13 +230,11 @@ class Recorder:
         except queue.Full:
             if not droppable:
                 self._pending.append(item)
-            elif frame:
-                self.stats.frames_dropped += 1
             else:
-                self.stats.messages_dropped += 1
+                self.stats.frames_dropped += 1
+                self.stats.messages_dropped += len(item[1].messages)
             return
-        if frame:
-            self.stats.frames_sent += 1
+        self.stats.frames_sent += 1
 
     def _put_waiting(self, item: tuple) -> None:
         while True:

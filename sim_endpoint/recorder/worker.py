@@ -1,6 +1,8 @@
 """The recorder's worker process: mirror the world, render, encode and write.
 
-It runs in its own process (spawned, so it starts from a clean interpreter) and reads
+It runs in its own process (spawned, so it starts from a clean interpreter, and niced so
+it yields the CPU to the physics loop; its queue holds a backlog of poses, so it catches
+up when it can) and reads
 `FrameRecord`s and messages from the endpoint's bounded queue. For a frame of an episode it
 poses its mirror world (recorder/mirror.py), renders every camera and hands the frame to
 the LeRobot writer; with an MCAP log it logs every frame's action, state and scene picture.
@@ -60,6 +62,8 @@ class Worker:
 
     def frame(self, record) -> None:
         self.frames += 1
+        for msg, sim_time, wall_ns in record.messages:
+            self.message(msg, sim_time, wall_ns)
         if record.episode != self.episode:
             if self.episode is not None:  # the end frame was lost: close it as stopped
                 self._end(record, "stopped", success=False)
@@ -109,8 +113,12 @@ class Worker:
         return summary
 
 
+WORKER_NICENESS = 10  # below the physics loop (and a daemon on the same machine)
+
+
 def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1: errors only (it logs to stderr itself)
+    os.nice(WORKER_NICENESS)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s gesture-sim recorder %(message)s")
     worker = None
     try:
@@ -121,8 +129,6 @@ def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
             kind = item[0]
             if kind == "frame":
                 worker.frame(item[1])
-            elif kind == "message":
-                worker.message(*item[1:])
             elif kind == "close":
                 outbox.put(worker.close(item[1]))
                 return
