@@ -68,3 +68,10 @@ def summary_line(root: Path) -> str:
         f"dataset {root}: {s['episodes']} episode(s), {s['frames']} frames at {s['fps']} fps, "
         f"cameras {', '.join(s['cameras'])}" + ("; " + "; ".join(parts) if parts else "")
     )
+
+
+def write_summary(out: Path, lines: list[str]) -> Path:
+    path = out / "datasets" / "summary.txt"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(line + "\n" for line in lines))
+    return path

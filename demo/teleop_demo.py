@@ -258,7 +258,7 @@ def find_data_dir() -> Path | None:
     return None
 
 
-def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
+def run_scenario(bus: Bus, scenario: Scenario, out: Path, record: bool = True) -> dict:
     """The three processes on the bus; returns paths and the few facts the report needs."""
     work = out / "logs" / scenario.name
     work.mkdir(parents=True, exist_ok=True)
@@ -281,7 +281,8 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     sim = bus.start(
         [str(BIN / "gesture-sim"), *lcm, "--robot", scenario.robot, "--realtime",
          "--snapshot-dir", str(raw_snaps),
-         *recordings.sim_record_args(out, scenario.name, scenario.task or scenario.description)],
+         *(recordings.sim_record_args(out, scenario.name, scenario.task or scenario.description)
+           if record else ())],
         work / "sim.log",
     )  # fmt: skip
     wait_until(lambda: tail.first("RobotState") is not None, MAX_WAIT_S, "RobotState", [sim])
@@ -334,6 +335,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "demo-out")
     parser.add_argument("--no-kinova", action="store_true", help="only the husky scenario")
     parser.add_argument("--trace", action="store_true", help="use the committed trace anyway")
+    parser.add_argument(
+        "--no-record", action="store_true", help="no datasets (demo-out/datasets/ stays empty)"
+    )
     args = parser.parse_args(argv)
 
     began = time.monotonic()
@@ -349,20 +353,25 @@ def main(argv: list[str] | None = None) -> int:
     print("gesture-teleop demo: gesture-daemon -> LCM -> gesture-sim (PyBullet)")
     print(f"input: {data_dir or 'no ../shared/data: the committed landmark trace'}")
     runs = []
+    dataset_lines: list[str] = []
     bus = Bus.open()
     print(f"bus: {bus.describe()}")
     try:
         for scenario in scenarios(data_dir, with_kinova=not args.no_kinova):
             print(f"== {scenario.name}: {scenario.description}")
-            run = run_scenario(bus, scenario, out)
+            run = run_scenario(bus, scenario, out, record=not args.no_record)
             run.update(report.write_scenario_report(run, out))
             runs.append(run)
             print(run["summary_text"])
-            print(recordings.summary_line(recordings.dataset_dir(out, scenario.name)))
+            dataset_lines.append(
+                recordings.summary_line(recordings.dataset_dir(out, scenario.name))
+            )
+            print(dataset_lines[-1])
     finally:
         bus.close()
     wall = time.monotonic() - began
     report.write_index(runs, out, wall, bus.describe())
+    recordings.write_summary(out, dataset_lines)
     print(f"\ndemo finished in {wall:.0f} s; files in {out}/:")
     for path in sorted(out.glob("*")):
         if path.is_file():

@@ -124,6 +124,9 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
         help="keep episodes that end without the scene's success (default: keep)",
     )
     rec.add_argument(
+        "--drop-failed", dest="keep_failed", action="store_false", help="= --no-keep-failed"
+    )
+    rec.add_argument(
         "--episode-timeout", type=float, default=120.0, metavar="S", help="end an episode after S"
     )
     rec.add_argument(
@@ -134,7 +137,7 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
         help="end an episode when the operator has not been engaged for S (3)",
     )
     rec.add_argument(
-        "--video-codec", choices=("libsvtav1", "h264", "hevc"), default="libsvtav1", help="(av1)"
+        "--video-codec", choices=("h264", "libsvtav1", "hevc"), default="h264", help="(h264)"
     )
 
 

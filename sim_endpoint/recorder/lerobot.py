@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from gesture_teleop.sim_endpoint.recorder import stats as S
 from gesture_teleop.sim_endpoint.recorder.layout import Layout
-from gesture_teleop.sim_endpoint.recorder.video import VideoSettings, VideoWriter
+from gesture_teleop.sim_endpoint.recorder.video import FEATURE_CODEC, VideoSettings, VideoWriter
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +65,7 @@ def features(layout: Layout, fps: int, video: VideoSettings) -> dict[str, Any]:
             "info": {
                 "video.height": cam.height,
                 "video.width": cam.width,
-                "video.codec": {"libsvtav1": "av1", "h264": "h264", "hevc": "hevc"}[video.codec],
+                "video.codec": FEATURE_CODEC[video.codec],
                 "video.pix_fmt": video.pix_fmt,
                 "video.is_depth_map": False,
                 "video.fps": fps,

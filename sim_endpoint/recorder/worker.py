@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+import queue
 import traceback
 from dataclasses import dataclass
 
@@ -121,11 +122,18 @@ def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
     os.nice(WORKER_NICENESS)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s gesture-sim recorder %(message)s")
     worker = None
+    parent = os.getppid()
     try:
         worker = Worker(spec)
         outbox.put({"ready": True})
         while True:
-            item = inbox.get()
+            try:
+                item = inbox.get(timeout=1.0)
+            except queue.Empty:
+                if os.getppid() != parent:  # the endpoint died without closing: finish
+                    item = ("close", "stopped")
+                else:
+                    continue
             kind = item[0]
             if kind == "frame":
                 worker.frame(item[1])

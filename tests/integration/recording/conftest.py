@@ -55,11 +55,21 @@ def kinova_motion(t: float) -> list:
     ]
 
 
-def record_kinova(root: Path, mcap: Path | None, *, seconds: float, keep_failed=True) -> Session:
+def record_kinova(
+    root: Path,
+    mcap: Path | None,
+    *,
+    seconds: float,
+    keep_failed: bool = True,
+    realtime: bool = False,
+    queue_seconds: float = 30.0,
+) -> Session:
     """In this process: an RH8D endpoint (as fast as possible, so the recorder waits for its
-    worker and drops nothing) driven for `seconds`, released, and run until the episode
-    ends; every 10th recorded frame of the episode is also rendered here, from the
-    endpoint's own world, as the picture the dataset must hold for that tick."""
+    worker and drops nothing; `realtime`: configured for real time, so the recorder drops
+    instead, while this loop still steps as fast as it can) driven for `seconds`, released,
+    and run until the episode ends; every 10th recorded frame of the episode is also
+    rendered here, from the endpoint's own world, as the picture the dataset must hold for
+    that tick."""
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
     from gesture_teleop.sim_endpoint.recorder import RecordConfig, Recorder
@@ -72,9 +82,11 @@ def record_kinova(root: Path, mcap: Path | None, *, seconds: float, keep_failed=
         mcap_path=mcap,
         keep_failed=keep_failed,
         episodes=EpisodeRules(idle_end_s=0.5),
+        queue_seconds=queue_seconds,
     )
     recorder = Recorder(config)
-    endpoint = Endpoint(EndpointConfig(robot="kinova_rh8d", realtime=False), recorder=recorder)
+    endpoint_config = EndpointConfig(robot="kinova_rh8d", realtime=realtime)
+    endpoint = Endpoint(endpoint_config, recorder=recorder)
     session = Session(root, mcap, {}, start_frame=-1)
     try:
         session.home = endpoint.publish_state().joint_positions[:7]

@@ -4,6 +4,7 @@ ticks, and an open-loop replay of the recorded actions that the scene follows.""
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -134,3 +135,43 @@ def test_a_failed_episode_is_dropped_by_flag(tmp_path):
     assert info["total_episodes"] == 0 and info["total_frames"] == 0
     assert not list((tmp_path / "ds").glob("data/**/*.parquet"))
     assert not list((tmp_path / "ds").glob("videos/**/*.mp4"))
+
+
+def test_a_late_worker_drops_frames_counts_them_and_keeps_the_boundaries(tmp_path):
+    """Real time with a worker that cannot keep up (frames offered ~10x faster than real
+    time, a 0.1 s queue): frames are dropped, never waited for; the dataset shows each as a
+    gap in the timestamps, and the episode still ends as the operator ended it."""
+    import pyarrow.parquet as pq
+
+    from tests.integration.recording.conftest import record_kinova
+
+    session = record_kinova(tmp_path / "ds", None, seconds=2.0, realtime=True, queue_seconds=0.1)
+    summary = session.summary
+    assert summary["episodes"] == 1 and summary["frames_dropped"] > 10
+    episodes = pq.read_table(tmp_path / "ds/meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert episodes[0]["end_reason"] == "operator"
+    stamps = pq.read_table(tmp_path / "ds/data/chunk-000/file-000.parquet")["timestamp"]
+    ticks = [round(t * 30) for t in stamps.to_pylist()]
+    gaps = sum(b - a - 1 for a, b in itertools.pairwise(ticks))
+    assert gaps == episodes[0]["dropped_frames"] == summary["frames_dropped"]
+    assert ticks[0] == 0 and ticks[-1] == pytest.approx(2.5 * 30, abs=2)
+
+
+def test_no_encoder_thread_keeps_a_realtime_priority(tmp_path):
+    """SVT-AV1 raises its threads to SCHED_FIFO when it may (as root): the writer puts them
+    back, so an encoder never preempts the physics loop."""
+    import os
+    from pathlib import Path
+
+    from gesture_teleop.sim_endpoint.recorder.video import VideoSettings, VideoWriter
+
+    writer = VideoWriter(tmp_path / "v.mp4", 64, 64, 30, VideoSettings(codec="libsvtav1"))
+    try:
+        for pts in range(3):
+            writer.add(np.full((64, 64, 3), 40 * pts, np.uint8), pts)
+        policies = {os.sched_getscheduler(int(t.name)) for t in Path("/proc/self/task").iterdir()}
+    finally:
+        writer.close()
+    assert not policies & {os.SCHED_FIFO, os.SCHED_RR}
+    if os.geteuid() == 0:
+        assert writer.demoted > 0  # as root SVT-AV1 did raise them
