@@ -363,15 +363,16 @@ def main(argv: list[str] | None = None) -> int:
             run.update(report.write_scenario_report(run, out))
             runs.append(run)
             print(run["summary_text"])
-            dataset_lines.append(
-                recordings.summary_line(recordings.dataset_dir(out, scenario.name))
-            )
-            print(dataset_lines[-1])
+            if not args.no_record:
+                root = recordings.dataset_dir(out, scenario.name)
+                dataset_lines.append(recordings.summary_line(root))
+                print(dataset_lines[-1])
     finally:
         bus.close()
     wall = time.monotonic() - began
     report.write_index(runs, out, wall, bus.describe())
-    recordings.write_summary(out, dataset_lines)
+    if dataset_lines:
+        recordings.write_summary(out, dataset_lines)
     print(f"\ndemo finished in {wall:.0f} s; files in {out}/:")
     for path in sorted(out.glob("*")):
         if path.is_file():
