@@ -9,7 +9,8 @@ frames at 30 Hz in real time, and dataset size per minute per camera.
    hand at 50 Hz, ModeState ACTIVE). RTF = sim seconds / CPU seconds of the endpoint's
    process (the hook, the state reads and the queue hand-over; the worker's rendering and
    encoding run in its own process and are reported as worker CPU per sim second). Cases:
-   `off`, `dataset`, `dataset+mcap`. Target: `dataset` at most 20 % slower than `off`.
+   `off`, `dataset`, `dataset+mcap`, interleaved repeat by repeat. Target: `dataset` at
+   most 20 % slower than `off`.
    (As fast as possible the hook waits for the worker, so wall time follows the worker.)
 2. Real time: a realtime endpoint (240 Hz, paced to the wall clock) recording an episode
    of `--realtime-seconds` under the same load: frames dropped (target 0), loop overruns,
@@ -116,32 +117,34 @@ def run_cpu_case(robot: str, case: str, seconds: float) -> dict:
         }
 
 
-def run_realtime(robot: str, seconds: float) -> dict:
+def run_realtime(robot: str, seconds: float, case: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        endpoint, recorder = make(robot, "dataset", out, realtime=True, seconds=seconds)
+        endpoint, recorder = make(robot, case, out, realtime=True, seconds=seconds)
         feed = loader(endpoint)
         wall, cpu = time.perf_counter(), time.process_time()
         stats = endpoint.run(on_tick=feed)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-        summary = recorder.close()
+        summary = recorder.close() if recorder is not None else {}
         endpoint.close()
         child = resource.getrusage(resource.RUSAGE_CHILDREN)
         frames = summary.get("frames", 0)
-        minutes = frames / 30 / 60
+        minutes = max(frames, 1) / 30 / 60
         sizes = {}
         for video in sorted((out / "dataset" / "videos").glob("*")):
             total = sum(f.stat().st_size for f in video.rglob("*.mp4"))
             sizes[video.name.removeprefix("observation.images.")] = total / minutes / 2**20
-        data = sum(f.stat().st_size for f in (out / "dataset" / "data").rglob("*.parquet"))
+        data = sum(f.stat().st_size for f in (out / "dataset").glob("data/**/*.parquet"))
         return {
             "seconds": seconds,
             "wall_s": wall,
             "endpoint_cpu_share": cpu / wall,
             "worker_cpu_share": (child.ru_utime + child.ru_stime) / wall,
             "frames": frames,
-            "expected_frames": round(seconds * 30),
-            "dropped": summary.get("frames_dropped", 0) + summary.get("dropped_frames", 0),
+            "expected_frames": round(seconds * 30) if recorder is not None else 0,
+            # frames the endpoint could not hand over (each is a gap in the episode's
+            # timestamps, counted in its dropped_frames as well)
+            "dropped": summary.get("frames_dropped", 0),
             "overruns": stats.overruns,
             "mib_per_min": sizes,
             "data_mib_per_min": data / minutes / 2**20,
@@ -172,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         if kind == "cpu":
             result = run_cpu_case(robot, case, args.seconds)
         else:
-            result = run_realtime(robot, args.realtime_seconds)
+            result = run_realtime(robot, args.realtime_seconds, case)
         print(json.dumps(result))
         return 0
 
@@ -181,32 +184,41 @@ def main(argv: list[str] | None = None) -> int:
     print("| robot | recording | RTF per CPU-s | CPU ms / tick | worker CPU-s / sim-s | slower |")
     print("|---|---|---|---|---|---|")
     for robot in args.robots:
-        base = None
+        # the cases interleaved, repeat by repeat, so drifting load on a shared machine
+        # affects them alike
+        runs: dict[str, list[dict]] = {case: [] for case in CASES}
+        for _ in range(args.repeats):
+            for case in CASES:
+                runs[case].append(
+                    child(["--seconds", str(args.seconds), "--case", "cpu", robot, case])
+                )
+        base = statistics.median(r["rtf_cpu"] for r in runs["off"])
         for case in CASES:
-            runs = [child(["--seconds", str(args.seconds), "--case", "cpu", robot, case])
-                    for _ in range(args.repeats)]  # fmt: skip
-            rtf = statistics.median(r["rtf_cpu"] for r in runs)
-            base = rtf if case == "off" else base
+            rtf = statistics.median(r["rtf_cpu"] for r in runs[case])
             slower = f"{100 * (base / rtf - 1):+.1f} %" if case != "off" else ""
             print(
                 f"| {robot} | {case} | {rtf:.1f}x | "
-                f"{statistics.median(r['cpu_ms_per_tick'] for r in runs):.3f} | "
-                f"{statistics.median(r['worker_cpu_per_sim_s'] for r in runs):.2f} | {slower} |"
+                f"{statistics.median(r['cpu_ms_per_tick'] for r in runs[case]):.3f} | "
+                f"{statistics.median(r['worker_cpu_per_sim_s'] for r in runs[case]):.2f} | "
+                f"{slower} |"
             )
-    print(f"\n2. real time, {args.realtime_seconds:g} s episode, --record-dataset")
+    print(f"\n2. real time, {args.realtime_seconds:g} s (one episode when recording)")
     print(
-        "| robot | frames / expected | dropped | overruns | endpoint CPU | worker CPU "
-        "| MiB / min per camera | parquet MiB / min |"
+        "| robot | recording | frames / expected | dropped | overruns | endpoint CPU "
+        "| worker CPU | MiB / min per camera | parquet MiB / min |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
-        r = child(["--realtime-seconds", str(args.realtime_seconds), "--case", "rt", robot, "x"])
-        cams = ", ".join(f"{k} {v:.2f}" for k, v in r["mib_per_min"].items())
-        print(
-            f"| {robot} | {r['frames']} / {r['expected_frames']} | {r['dropped']} | "
-            f"{r['overruns']} | {100 * r['endpoint_cpu_share']:.0f} % | "
-            f"{100 * r['worker_cpu_share']:.0f} % | {cams} | {r['data_mib_per_min']:.3f} |"
-        )
+        for case in ("off", "dataset"):
+            r = child(
+                ["--realtime-seconds", str(args.realtime_seconds), "--case", "rt", robot, case]
+            )
+            cams = ", ".join(f"{k} {v:.2f}" for k, v in r["mib_per_min"].items()) or "-"
+            print(
+                f"| {robot} | {case} | {r['frames']} / {r['expected_frames']} | {r['dropped']} | "
+                f"{r['overruns']} | {100 * r['endpoint_cpu_share']:.0f} % | "
+                f"{100 * r['worker_cpu_share']:.0f} % | {cams} | {r['data_mib_per_min']:.3f} |"
+            )
     print(f"\nload average after: {Path('/proc/loadavg').read_text().split()[:3]}")
     return 0
 

@@ -60,7 +60,7 @@ class FrameRecord:
     wall_ns: int
     state: list[float]
     action: list[float]
-    readout: RobotReadout
+    readout: RobotReadout | None  # for the MCAP log's /sim/state (None: no log)
     poses: Poses
     success: bool
     estop: bool
@@ -181,7 +181,7 @@ class Recorder:
             wall_ns=time.time_ns(),
             state=layout.state(readout),
             action=layout.action(robot.targets()),
-            readout=readout,
+            readout=readout if self.config.mcap_path is not None else None,
             poses=self._poses.read(),
             success=success,
             estop=estop,
