@@ -39,3 +39,14 @@ def test_a_late_writer_drops_and_counts(tmp_path):
     hands = next(cid for cid, c in summary.channels.items() if c.topic == "/daemon/hands")
     assert counts[hands] == 2
     offer(sink, 9)  # after close: ignored, no error
+
+
+def test_record_settings_are_validated():
+    import pytest
+    from gesture_teleop.daemon.config import ConfigError, build_config
+
+    layer = {"record": {"mcap_image_fps": (100.0, "test")}}
+    with pytest.raises(ConfigError, match="record.mcap_image_fps"):
+        build_config(layer)
+    config = build_config({"record": {"mcap": ("/tmp/x.mcap", "flag --record-mcap")}})
+    assert config.record.mcap == "/tmp/x.mcap" and config.record.mcap_image_fps == 10.0
