@@ -46,7 +46,7 @@ def test_record_settings_are_validated():
     from gesture_teleop.daemon.config import ConfigError, build_config
 
     layer = {"record": {"mcap_image_fps": (100.0, "test")}}
-    with pytest.raises(ConfigError, match="record.mcap_image_fps"):
+    with pytest.raises(ConfigError, match=r"record\.mcap_image_fps"):
         build_config(layer)
     config = build_config({"record": {"mcap": ("/tmp/x.mcap", "flag --record-mcap")}})
     assert config.record.mcap == "/tmp/x.mcap" and config.record.mcap_image_fps == 10.0
