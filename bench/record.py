@@ -8,7 +8,10 @@ frames at 30 Hz in real time, and dataset size per minute per camera.
    `--seconds` of sim time under the `joint` load (base twist, all arm joints, gripper /
    hand at 50 Hz, ModeState ACTIVE). RTF = sim seconds / CPU seconds of the endpoint's
    process (the hook, the state reads and the queue hand-over; the worker's rendering and
-   encoding run in its own process and are reported as worker CPU per sim second). Cases:
+   encoding run in its own process and are reported as worker CPU per sim second; the
+   worker's start-up, about 2 CPU-s, is in it). The hook's own CPU on the physics thread
+   (`on_tick` + `on_message`, thread time) is measured directly too: it does not drift
+   with the machine's load as the whole-process figures do. Cases:
    `off`, `dataset`, `dataset+mcap`, interleaved repeat by repeat. Target: `dataset` at
    most 20 % slower than `off`.
    (As fast as possible the hook waits for the worker, so wall time follows the worker.)
@@ -90,9 +93,26 @@ def make(robot: str, case: str, out: Path, *, realtime: bool, seconds: float):
     return Endpoint(config, recorder=recorder), recorder
 
 
+def timed(method, total: list[float]):
+    """`method` with its main-thread CPU time added to total[0]."""
+
+    def wrapper(*args):
+        begin = time.thread_time()
+        try:
+            return method(*args)
+        finally:
+            total[0] += time.thread_time() - begin
+
+    return wrapper
+
+
 def run_cpu_case(robot: str, case: str, seconds: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         endpoint, recorder = make(robot, case, Path(tmp), realtime=False, seconds=seconds)
+        hook = [0.0]  # the hook's own CPU on the physics thread
+        if recorder is not None:
+            recorder.on_tick = timed(recorder.on_tick, hook)
+            recorder.on_message = timed(recorder.on_message, hook)
         os.sched_setaffinity(0, {0})
         if recorder is not None and recorder._process is not None:
             os.sched_setaffinity(recorder._process.pid, {1 % os.cpu_count()})
@@ -114,6 +134,8 @@ def run_cpu_case(robot: str, case: str, seconds: float) -> dict:
             "worker_cpu_per_sim_s": (child.ru_utime + child.ru_stime) / seconds,
             "frames": summary.get("frames", 0),
             "dropped": summary.get("frames_dropped", 0),
+            "hook_ms_per_frame": 1e3 * hook[0] / max(1, summary.get("frames_received", 1)),
+            "hook_share": hook[0] / cpu,
         }
 
 
@@ -181,8 +203,11 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"load average before: {Path('/proc/loadavg').read_text().split()[:3]}")
     print(f"\n1. real-time factor, joint load, {args.seconds:g} s sim, median of {args.repeats}")
-    print("| robot | recording | RTF per CPU-s | CPU ms / tick | worker CPU-s / sim-s | slower |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| robot | recording | RTF per CPU-s | CPU ms / tick | slower | hook ms / frame "
+        "| hook share of the loop's CPU | worker CPU-s / sim-s |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         # the cases interleaved, repeat by repeat, so drifting load on a shared machine
         # affects them alike
@@ -196,11 +221,12 @@ def main(argv: list[str] | None = None) -> int:
         for case in CASES:
             rtf = statistics.median(r["rtf_cpu"] for r in runs[case])
             slower = f"{100 * (base / rtf - 1):+.1f} %" if case != "off" else ""
+            med = {k: statistics.median(r[k] for r in runs[case]) for k in runs[case][0]}
+            hook = "" if case == "off" else f"{med['hook_ms_per_frame']:.3f}"
+            share = "" if case == "off" else f"{100 * med['hook_share']:.1f} %"
             print(
-                f"| {robot} | {case} | {rtf:.1f}x | "
-                f"{statistics.median(r['cpu_ms_per_tick'] for r in runs[case]):.3f} | "
-                f"{statistics.median(r['worker_cpu_per_sim_s'] for r in runs[case]):.2f} | "
-                f"{slower} |"
+                f"| {robot} | {case} | {rtf:.1f}x | {med['cpu_ms_per_tick']:.3f} | {slower} | "
+                f"{hook} | {share} | {med['worker_cpu_per_sim_s']:.2f} |"
             )
     print(f"\n2. real time, {args.realtime_seconds:g} s (one episode when recording)")
     print(

@@ -114,7 +114,7 @@ class Worker:
         return summary
 
 
-WORKER_NICENESS = 10  # below the physics loop (and a daemon on the same machine)
+WORKER_NICENESS = 5  # below the physics loop (and a daemon on the same machine)
 
 
 def run_worker(spec: WorkerSpec, inbox, outbox) -> None:
