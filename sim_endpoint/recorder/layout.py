@@ -9,8 +9,8 @@ The layout is fixed per robot (names in the dataset's meta/info.json):
   and IK, the gripper opening target, the hand targets: ``RobotController.targets()``;
 * cameras: the scene's fixed camera, plus a wrist camera on the Kinova's bracelet.
 
-`commands_for_action()` turns an action row back into the messages that reproduce it, so a
-recorded episode can be replayed open loop (recorder/replay.py).
+protocol/recorded.py turns an action row back into the messages that reproduce it, from
+these names, so a recorded episode can be replayed open loop.
 """
 
 from __future__ import annotations
@@ -20,13 +20,6 @@ from dataclasses import dataclass, replace
 from gesture_teleop.protocol.messages import (
     ARM_JOINT_ORDER,
     HAND_CHANNELS,
-    ArmMode,
-    ArmTarget,
-    BaseVelocity,
-    Gripper,
-    GripperAction,
-    HandJoints,
-    Message,
 )
 from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout, RobotTargets
 from gesture_teleop.sim_endpoint.scenes.base import CameraSpec, Scene
@@ -120,36 +113,6 @@ class Layout:
             values.append(targets.gripper_opening if targets.gripper_opening is not None else 0.0)
         values += list(targets.hand_targets[: self.n_hand])
         return [float(v) for v in values]
-
-    def commands_for_action(self, action) -> list[Message]:
-        """The messages that set the robot's targets to this action row (joint mode)."""
-        values = [float(v) for v in action]
-        out: list[Message] = []
-        i = 0
-        if self.has_base:
-            out.append(BaseVelocity(v=values[0], omega=values[1]))
-            i = 2
-        joints = values[i : i + self.n_joints]
-        i += self.n_joints
-        out.append(
-            ArmTarget(
-                mode=ArmMode.JOINT,
-                joint_mask=(1 << self.n_joints) - 1,
-                joint_positions=tuple(joints) + (0.0,) * (7 - self.n_joints),
-            )
-        )
-        if self.has_gripper:
-            out.append(Gripper(action=GripperAction.POSITION, opening=values[i]))
-            i += 1
-        if self.n_hand:
-            hand = values[i : i + self.n_hand]
-            out.append(
-                HandJoints(
-                    n_channels=self.n_hand,
-                    positions=tuple(hand) + (0.0,) * (len(HAND_CHANNELS) - self.n_hand),
-                )
-            )
-        return out
 
 
 def build_layout(

@@ -97,17 +97,19 @@ def test_replayed_actions_reproduce_the_motion(kinova_session):
     sender would) make its arm and hand follow the recorded states within the tolerance."""
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
-    from gesture_teleop.sim_endpoint.recorder.replay import load_episode, replay_in_process
+    from gesture_teleop.sim_endpoint.recorder.replay import read_episode, replay_in_process
 
-    episode = load_episode(kinova_session.root, 0)
+    episode = read_episode(kinova_session.root, 0)
     assert episode.layout.n_joints == 7 and episode.layout.n_hand == 7
+    assert not episode.layout.has_base and not episode.layout.has_gripper
+    recorded = np.array(episode.states)
     endpoint = Endpoint(EndpointConfig(robot="kinova_rh8d", realtime=False))
     replayed = []
     try:
         start = endpoint.publish_state()
         # the recording started from the rest pose the fresh endpoint is in (its first
         # frame is one frame of motion later)
-        np.testing.assert_allclose(start.joint_positions[:7], episode.states[0][:7], atol=0.05)
+        np.testing.assert_allclose(start.joint_positions[:7], recorded[0][:7], atol=0.05)
         replay_in_process(
             endpoint,
             episode,
@@ -115,15 +117,15 @@ def test_replayed_actions_reproduce_the_motion(kinova_session):
         )
     finally:
         endpoint.close()
-    assert len(replayed) == len(episode.states)
+    assert len(replayed) == len(recorded)
     joints = np.array([s.joint_positions[:7] for s in replayed])
     hand = np.array([s.hand_positions[:7] for s in replayed])
-    joint_error = np.abs(joints - episode.states[:, :7]).max()
-    hand_error = np.abs(hand - episode.states[:, 7:14]).max()
+    joint_error = np.abs(joints - recorded[:, :7]).max()
+    hand_error = np.abs(hand - recorded[:, 7:14]).max()
     assert joint_error < REPLAY_JOINT_TOL, joint_error
     assert hand_error < REPLAY_HAND_TOL, hand_error
     # and the motion was real: joint 1 swept about +-0.5 rad
-    assert np.ptp(episode.states[:, 0]) > 0.6
+    assert np.ptp(recorded[:, 0]) > 0.6
 
 
 def test_a_failed_episode_is_dropped_by_flag(tmp_path):

@@ -113,3 +113,85 @@ def test_operator_episodes_over_lcm_become_a_lerobot_dataset_and_an_mcap_log(sim
                 successes.append(body["task_success"])
         assert events == [("start", ""), ("end", "success")]
         assert successes[0] is False and successes[-1] is True
+
+
+def test_gesture_daemon_replay_sends_a_recorded_episode_over_lcm(sim_run, tmp_path):
+    """`gesture-daemon replay` as a separate sender process: a recorded Husky drive (written
+    here by an in-process recording) replayed over LCM to a fresh `gesture-sim` drives the
+    same distance and ends with the base stopped."""
+    import sys
+
+    from gesture_teleop.protocol.recorded import read_episode
+
+    from tests.integration.sim.conftest import LCM_URL, ROOT
+
+    dataset = tmp_path / "drive"
+    record_husky_drive(dataset)
+    episode = read_episode(dataset, 0)
+    names = list(episode.state_names)
+    recorded_x = episode.states[-1][names.index("base_x")]
+    assert recorded_x > 0.3
+
+    sim_run.start_sim("husky_vx300")
+    states_path = tmp_path / "states.jsonl"
+    listener = sim_run.netns.popen(
+        [sys.executable, "-m", "tests.support.script_sender", "--transport", "lcm",
+         "--lcm-url", LCM_URL, "--record-only", str(states_path), "--duration", "12"],
+        cwd=ROOT,
+    )  # fmt: skip
+    proc = sim_run.netns.run(
+        [sys.executable, "-m", "gesture_teleop.daemon.cli", "replay", str(dataset),
+         "--transport", "lcm", "--lcm-url", LCM_URL],
+        cwd=ROOT, capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr + sim_run.log()
+    assert f"{len(episode.actions) + 3} frames" in proc.stdout  # with the stopped lead-in
+    listener.wait(timeout=30)
+    from tests.support.script_sender import read_states
+
+    states = read_states(states_path)
+    moved = [s for s in states if s["base_x"] > 0.01]
+    assert moved, "the replay did not move the robot"
+    final = states[-1]
+    assert final["base_x"] == pytest.approx(recorded_x, abs=0.05)
+    assert abs(final["base_v"]) < 0.02  # the replay ended stopped
+    assert sim_run.stop() == 0
+
+
+def record_husky_drive(root):
+    """In this process: engage, drive 0.4 m/s for 1.5 s with a turn, let go (0.5 s idle)."""
+    from gesture_teleop.protocol.messages import (
+        BaseVelocity,
+        ModeState,
+        ProfileId,
+        TeleopMode,
+    )
+    from gesture_teleop.sim_endpoint.config import EndpointConfig
+    from gesture_teleop.sim_endpoint.endpoint import Endpoint
+    from gesture_teleop.sim_endpoint.recorder import RecordConfig, Recorder
+    from gesture_teleop.sim_endpoint.recorder.episodes import EpisodeRules
+
+    recorder = Recorder(
+        RecordConfig(dataset_dir=root, task="drive", episodes=EpisodeRules(idle_end_s=0.5))
+    )
+    endpoint = Endpoint(EndpointConfig(robot="husky_vx300", realtime=False), recorder=recorder)
+    try:
+        for k in range(240 * 3):
+            t = k / 240
+            if k % 8 == 0:
+                driving = 0.1 <= t < 1.6
+                endpoint.handle(
+                    ModeState(
+                        profile=ProfileId.HUSKY_VX300,
+                        mode=TeleopMode.ACTIVE if driving else TeleopMode.IDLE,
+                        subsystems=1 if driving else 0,
+                    )
+                )
+                endpoint.handle(
+                    BaseVelocity(v=0.4 if driving else 0.0, omega=0.2 if driving else 0)
+                )
+            endpoint.tick()
+    finally:
+        summary = recorder.close()
+        endpoint.close()
+    assert summary["episodes"] == 1
