@@ -16,6 +16,10 @@ from pathlib import Path
 END_IDLE_S = 60.0
 # The endpoint's shutdown waits for the recorder's worker to catch up and write the files.
 STOP_TIMEOUT_S = 90.0
+# The demo runs daemon, endpoint and recorder on one 2-core machine: at 15 frames/s the
+# recorder's rendering (two cameras on the Kinova) keeps up beside MediaPipe instead of
+# building a backlog to render after the take (the default is 30, docs/RECORDING.md).
+FPS = 15
 
 
 def dataset_dir(out: Path, scenario: str) -> Path:
@@ -25,7 +29,7 @@ def dataset_dir(out: Path, scenario: str) -> Path:
 def sim_record_args(out: Path, scenario: str, task: str) -> list[str]:
     return [
         "--record-dataset", str(dataset_dir(out, scenario)), "--task", task,
-        "--keep-failed", "--episode-end-idle", str(END_IDLE_S),
+        "--keep-failed", "--episode-end-idle", str(END_IDLE_S), "--record-fps", str(FPS),
     ]  # fmt: skip
 
 
