@@ -18,7 +18,17 @@ import sys
 from gesture_teleop.common.errors import OneLineParser, UsageError, report
 from gesture_teleop.common.version import version_line
 
-SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate", "protocol", "robots")
+SUBCOMMANDS = (
+    "run",
+    "models",
+    "record",
+    "classify",
+    "train",
+    "calibrate",
+    "protocol",
+    "robots",
+    "replay",
+)
 DEFAULT_SUBCOMMAND = "run"
 TOP_LEVEL_FLAGS = ("-h", "--help", "--version")
 

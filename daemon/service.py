@@ -296,6 +296,9 @@ def _run(
         if signal_flags.stop_requested:  # signalled while the models loaded: nothing was sent
             log.info("stopped during start-up")
             return EXIT_OK
+        recorder = open_mcap_sink(config)
+        if recorder is not None:
+            closers.append(recorder.close)
         # Nothing has been sent until here. From here on every way out sends a stop: the
         # loop's guard (TeleopLoop.run), or emergency_stop if the loop never started.
         transport = open_transport_checked(config)
@@ -331,6 +334,7 @@ def _run(
                 notifier=notifier,
                 flags=signal_flags,
                 preview=preview,
+                recorder=recorder,
                 on_reload=Reloader(config, config_path, flags, environ, notifier, fps),
                 stall_after_s=float(stall) if stall else None,
                 ready_timeout_s=config.service.ready_timeout_s,
@@ -374,6 +378,30 @@ def emergency_stop(
             publisher.publish(BaseVelocity(0.0, 0.0, valid=True), wall_us())
 
 
+def open_mcap_sink(config: DaemonConfig):
+    """The `--record-mcap` log, opened before anything is sent (a bad path is a config
+    error, exit 2)."""
+    if not config.record.mcap:
+        return None
+    import importlib.util
+
+    if importlib.util.find_spec("mcap") is None:
+        raise ConfigError("record.mcap", "needs the `record` extra (the mcap package)")
+    from gesture_teleop.daemon.mcap_sink import McapSink
+
+    try:
+        sink = McapSink(
+            Path(config.record.mcap),
+            profile_name=config.policy.profile,
+            image_fps=config.record.mcap_image_fps,
+            jpeg_quality=config.record.mcap_jpeg_quality,
+        )
+    except OSError as exc:
+        raise ConfigError("record.mcap", f"cannot write {config.record.mcap}: {exc}") from None
+    log.info("MCAP session log: %s", config.record.mcap)
+    return sink.start()
+
+
 class Reloader:
     """SIGHUP: re-read file + environment (+ the original flags). A valid new config
     replaces the loop settings and, if the profile or its gains changed, the policy (after
@@ -382,7 +410,7 @@ class Reloader:
     reload reads (a file that is not UTF-8 or not TOML, bad values, a profile that fails)
     can stop the daemon: every error is one logged line and the old config stays."""
 
-    RESTART_SECTIONS = ("transport", "source", "camera", "perception", "preview")
+    RESTART_SECTIONS = ("transport", "source", "camera", "perception", "preview", "record")
 
     def __init__(
         self,

@@ -42,6 +42,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import recordings  # demo/recordings.py, beside this script
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 BIN = Path(sys.executable).parent
@@ -66,6 +68,7 @@ class Scenario:
     truth: Path | None = None
     daemon_extra: tuple[str, ...] = ()
     fps: float = 30.0
+    task: str = ""  # the recorded dataset's task text (demo/recordings.py)
 
 
 @dataclass
@@ -222,6 +225,7 @@ def softhand_scenario(work: Path) -> Scenario:
         "and down over the orange, closes, lifts, carries to its left over the tray, opens",
         kind="tray",
         scene="tray_orange",
+        task="put the orange in the tray",
     )
 
 
@@ -238,6 +242,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scen
                 (3.2, 6.6),
                 "husky_vx300 on the committed landmark trace (no ../shared/data here): "
                 "left fist up -> drive forward; right open palm -> fist -> gripper closes",
+                task="drive the husky forward, then close the gripper",
             ),
             *tray,
         ]
@@ -257,6 +262,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scen
             "husky_vx300 on the husky_drive reel (real hand photos moved along scripted "
             "paths): left fist up -> drive forward; right open palm -> fist -> gripper closes",
             truth=Path(reel.truth),
+            task="drive the husky forward, then close the gripper",
         ),
         Scenario(
             "stretch_menu",
@@ -274,6 +280,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scen
             # 2 s dwell inside the reel's 2.5 s hover, so every frame is processed (the
             # policy sees the reel's own 30 fps clock), as tests/hil/test_hil_stretch.py does
             daemon_extra=("--as-fast-as-possible",),
+            task="choose base in the menu, drive the stretch forward, quit with two palms",
         ),
     ]
     video = data_dir / FINGER_VIDEO
@@ -289,6 +296,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scen
                 "kinova_rh8d on the real finger-flexing video (dex-retargeting's "
                 "human_hand_video.mp4): RH8D fingers follow the operator's fingers",
                 kind="fingers",
+                task="flex the RH8D's fingers as the operator does",
             )
         )
     return result + tray
@@ -301,7 +309,7 @@ def find_data_dir() -> Path | None:
     return None
 
 
-def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
+def run_scenario(bus: Bus, scenario: Scenario, out: Path, record: bool = True) -> dict:
     """The three processes on the bus; returns paths and the few facts the report needs."""
     work = out / "logs" / scenario.name
     work.mkdir(parents=True, exist_ok=True)
@@ -324,7 +332,9 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     scene = ["--scene", scenario.scene] if scenario.scene else []
     sim = bus.start(
         [str(BIN / "gesture-sim"), *lcm, "--robot", scenario.robot, *scene, "--realtime",
-         "--snapshot-dir", str(raw_snaps)],
+         "--snapshot-dir", str(raw_snaps),
+         *(recordings.sim_record_args(out, scenario.name, scenario.task or scenario.description)
+           if record else ())],
         work / "sim.log",
     )  # fmt: skip
     wait_until(lambda: tail.first("RobotState") is not None, MAX_WAIT_S, "RobotState", [sim])
@@ -360,7 +370,7 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
     daemon_done = time.time()
     time.sleep(1.5)  # the endpoint settles on the daemon's final stop
     snaps.take("after")
-    sim_rc = stop_process(sim)
+    sim_rc = stop_process(sim, timeout=recordings.STOP_TIMEOUT_S)
     recorder_rc = stop_process(recorder)
     return {
         "scenario": scenario,
@@ -383,10 +393,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-kinova", action="store_true", help="only the husky scenario")
     parser.add_argument("--trace", action="store_true", help="use the committed trace anyway")
     parser.add_argument("--only", metavar="NAME", action="append", help="only these scenarios")
+    parser.add_argument(
+        "--no-record", action="store_true", help="no datasets (demo-out/datasets/ stays empty)"
+    )
     args = parser.parse_args(argv)
 
     began = time.monotonic()
     sys.path.insert(0, str(HERE))
+
     import report
 
     data_dir = None if args.trace else find_data_dir()
@@ -397,6 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     print("gesture-teleop demo: gesture-daemon -> LCM -> gesture-sim (PyBullet)")
     print(f"input: {data_dir or 'no ../shared/data: the committed landmark trace'}")
     runs = []
+    dataset_lines: list[str] = []
     bus = Bus.open()
     print(f"bus: {bus.describe()}")
     work = out / "logs"
@@ -406,14 +421,20 @@ def main(argv: list[str] | None = None) -> int:
             if args.only and scenario.name not in args.only:
                 continue
             print(f"== {scenario.name}: {scenario.description}")
-            run = run_scenario(bus, scenario, out)
+            run = run_scenario(bus, scenario, out, record=not args.no_record)
             run.update(report.write_scenario_report(run, out))
             runs.append(run)
             print(run["summary_text"])
+            if not args.no_record:
+                root = recordings.dataset_dir(out, scenario.name)
+                dataset_lines.append(recordings.summary_line(root))
+                print(dataset_lines[-1])
     finally:
         bus.close()
     wall = time.monotonic() - began
     report.write_index(runs, out, wall, bus.describe())
+    if dataset_lines:
+        recordings.write_summary(out, dataset_lines)
     print(f"\ndemo finished in {wall:.0f} s; files in {out}/:")
     for path in sorted(out.glob("*")):
         if path.is_file():

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import logging
 import os
 import signal
@@ -127,9 +128,81 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FRACTION",
         help="share of one core the renderer may use (0.1)",
     )
+    add_record_arguments(parser)
     parser.add_argument("--pidfile", type=Path, default=None, help="write the process id here")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
+
+
+def add_record_arguments(parser: argparse.ArgumentParser) -> None:
+    rec = parser.add_argument_group("recording (docs/RECORDING.md; needs the `record` extra)")
+    rec.add_argument(
+        "--record-dataset",
+        type=Path,
+        metavar="DIR",
+        help="write a LeRobot v3 dataset of the operator's episodes into DIR (new or empty)",
+    )
+    rec.add_argument("--task", metavar="TEXT", default="", help="the dataset's task text")
+    rec.add_argument(
+        "--record-mcap", type=Path, metavar="FILE", help="write an MCAP session log (Foxglove)"
+    )
+    rec.add_argument("--record-fps", type=int, default=30, metavar="N", help="frame rate (30)")
+    rec.add_argument(
+        "--record-image-size", default="160x120", metavar="WxH", help="camera images (160x120)"
+    )
+    rec.add_argument(
+        "--keep-failed",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="keep episodes that end without the scene's success (default: keep)",
+    )
+    rec.add_argument(
+        "--drop-failed", dest="keep_failed", action="store_false", help="= --no-keep-failed"
+    )
+    rec.add_argument(
+        "--episode-timeout", type=float, default=120.0, metavar="S", help="end an episode after S"
+    )
+    rec.add_argument(
+        "--episode-end-idle",
+        type=float,
+        default=3.0,
+        metavar="S",
+        help="end an episode when the operator has not been engaged for S (3)",
+    )
+    rec.add_argument(
+        "--video-codec", choices=("h264", "libsvtav1", "hevc"), default="h264", help="(h264)"
+    )
+
+
+def record_config(args: argparse.Namespace):
+    """The recorder settings from the flags, or None; ValueError names what is wrong."""
+    if args.record_dataset is None and args.record_mcap is None:
+        if args.task:
+            raise ValueError("--task needs --record-dataset")
+        return None
+    missing = [m for m in ("pyarrow", "av", "mcap") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(
+            f"recording needs the `record` extra (missing: {', '.join(missing)}): "
+            "pip install 'gesture-teleop[record]'"
+        )
+    from gesture_teleop.sim_endpoint.recorder import RecordConfig
+    from gesture_teleop.sim_endpoint.recorder.config import parse_size
+    from gesture_teleop.sim_endpoint.recorder.episodes import EpisodeRules
+    from gesture_teleop.sim_endpoint.recorder.video import VideoSettings
+
+    config = RecordConfig(
+        dataset_dir=args.record_dataset,
+        task=args.task,
+        mcap_path=args.record_mcap,
+        fps=args.record_fps,
+        image_size=parse_size(args.record_image_size),
+        keep_failed=args.keep_failed,
+        episodes=EpisodeRules(timeout_s=args.episode_timeout, idle_end_s=args.episode_end_idle),
+        video=VideoSettings(codec=args.video_codec),
+    )
+    config.check_paths()
+    return config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -170,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
             duration_s=args.duration,
             view=view,
         )
+        recording = record_config(args)
+        if recording is not None:
+            recording.check_against(config.physics_hz)
     except ValueError as exc:
         flag = next((f for name, f in CONFIG_FLAGS.items() if str(exc).startswith(name)), "")
         parser.error(f"argument {flag}: {exc}" if flag else str(exc))
@@ -182,11 +258,19 @@ def main(argv: list[str] | None = None) -> int:
     if announce is not None:  # Zenoh: a liveliness token gt/<name>/alive/<profile>/<holder>
         announce(profile=config.robot)
     endpoint = None
+    recorder = None
     notifier = Notifier()
     try:
         from gesture_teleop.sim_endpoint.endpoint import Endpoint  # PyBullet: after the checks
+        from gesture_teleop.sim_endpoint.recorder.sampler import Recorder, RecorderError
 
-        endpoint = Endpoint(config, transport)
+        if recording is not None:
+            recorder = Recorder(recording)
+        try:
+            endpoint = Endpoint(config, transport, recorder=recorder)
+        except RecorderError as exc:
+            recorder = None
+            return report(exc, PROG, EXIT_FAILURE)
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGUSR1, lambda *_: endpoint.request_snapshot())
@@ -236,6 +320,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         return 0
     finally:
+        if recorder is not None:
+            log_recording(recorder.close())
         if endpoint is not None:
             endpoint.close()
         transport.close()
@@ -258,6 +344,25 @@ def check_transport_flags(parser: argparse.ArgumentParser, args: argparse.Namesp
             check(value)
         except ValueError as exc:
             parser.error(f"argument {flag}: {exc}")
+
+
+def log_recording(summary: dict) -> None:
+    if "episodes" in summary:
+        log.info(
+            "dataset %s: %d episodes (%d succeeded, %d discarded), %d frames at %d fps, "
+            "%d frames dropped",
+            summary["root"],
+            summary["episodes"],
+            summary["successes"],
+            summary["discarded"],
+            summary["frames"],
+            summary["fps"],
+            summary.get("frames_dropped", 0) + summary.get("dropped_frames", 0),
+        )
+    if "mcap" in summary:
+        log.info("session log %s: %d messages", summary["mcap"], summary["mcap_messages"])
+    if "error" in summary:
+        log.error("recording failed: %s", summary["error"])
 
 
 if __name__ == "__main__":

@@ -146,7 +146,9 @@ class _Scanner(ast.NodeVisitor):
         # f"gesture_teleop.daemon.commands.{name}": the constant head names the package
         head = node.values[0] if node.values else None
         if isinstance(head, ast.Constant) and isinstance(head.value, str):
-            self._add(head.value.rstrip("."), node)
+            name = head.value.rstrip(".")
+            if _MODULE_PATH.fullmatch(name):  # not a bare "gesture_teleop." (a schema name)
+                self._add(name, node)
         self.generic_visit(node)
 
 
