@@ -86,19 +86,27 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
     if needs_trackers:
         from gesture_teleop.daemon.perception.hands import HandTracker
         from gesture_teleop.daemon.perception.models import models_from_args
-        from gesture_teleop.daemon.perception.parallel_hands import ParallelHandTracker
+        from gesture_teleop.daemon.perception.parallel_hands import (
+            ParallelHandTracker,
+            ParallelTrackingConfig,
+            SerialHandTracker,
+        )
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
         paths = models_from_args(model_namespace(config), need_pose=needs_pose)
-        parallel = p.hand_tracker == "parallel" and p.num_hands > 1
-        hands = (ParallelHandTracker if parallel else HandTracker)(
-            paths.hand,
-            num_hands=p.num_hands,
-            min_hand_detection_confidence=p.min_detection_confidence,
-            min_hand_presence_confidence=p.min_presence_confidence,
-            min_tracking_confidence=p.min_tracking_confidence,
-            mirror=p.mirror,
-        )
+        options = {
+            "num_hands": p.num_hands,
+            "min_hand_detection_confidence": p.min_detection_confidence,
+            "min_hand_presence_confidence": p.min_presence_confidence,
+            "min_tracking_confidence": p.min_tracking_confidence,
+            "mirror": p.mirror,
+        }
+        if p.num_hands == 1:  # MediaPipe's own: it searches only while it tracks nothing
+            hands = HandTracker(paths.hand, **options)
+        else:
+            tracker = ParallelHandTracker if p.hand_tracker == "parallel" else SerialHandTracker
+            search = ParallelTrackingConfig(search_every=p.palm_search_every)
+            hands = tracker(paths.hand, config=search, **options)
         if needs_pose:
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))

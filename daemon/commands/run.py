@@ -87,7 +87,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--hand-tracker",
         choices=("parallel", "single"),
         help="parallel: one landmarker per hand, run concurrently (default); "
-        "single: MediaPipe's own two-hand landmarker",
+        "single: the same one after the other on one thread (single-core boards)",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
     group.add_argument(

@@ -12,6 +12,7 @@ from gesture_teleop.daemon.perception.parallel_hands import (
     Box,
     ParallelHandTracker,
     ParallelTrackingConfig,
+    SerialHandTracker,
     square_around,
 )
 
@@ -160,7 +161,7 @@ def test_config_is_validated(bad: dict) -> None:
 
 
 @pytest.mark.parametrize(
-    ("setting", "expected"), [("parallel", ParallelHandTracker), ("single", HandTracker)]
+    ("setting", "expected"), [("parallel", ParallelHandTracker), ("single", SerialHandTracker)]
 )
 def test_the_daemon_builds_the_configured_tracker(model_paths, setting: str, expected) -> None:
     from gesture_teleop.daemon.config import DaemonConfig, PerceptionConfig
