@@ -234,16 +234,17 @@ def summarise(rows: dict[str, list[dict]]) -> dict:
 
 # (bucket, frame-name prefixes): the first bucket with a frame in the stack wins, so the
 # order runs from specific to general.
+# fmt: off
 BUCKETS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("garbage collection", ("gc_collect_main",)),
     ("decode (cv2)", ("VideoFileSource.read", "bare_child.<locals>.decode")),
-    ("BGR->RGB, mp.Image", ("to_rgb ", "to_mp_image ", "bare_child.<locals>.to_image",
-                            "Image.__init__ ")),  # fmt: skip
+    ("BGR->RGB, mp.Image", ("to_rgb ", "to_mp_image ", "mp_image ", "Image.__init__ ",
+                            "bare_child.<locals>.to_image")),
     ("landmarks -> arrays, handedness", ("HandTracker.observations", "_hand_of ",
-                                         "label_hands ")),  # fmt: skip
+                                         "label_hands ")),
     ("MediaPipe call (Python side, hand-off)", ("HandLandmarker.detect_for_video",
-                                                "dispatch_and_free")),  # fmt: skip
-    ("parallel slots (pool, masks)", ("ParallelHandTracker.detect", "_Slot.infer")),
+                                                "dispatch_and_free")),
+    ("slot tracker (pool, masks, duplicates)", ("SlotHandTracker.detect", "_Slot.")),
     ("One Euro filter", ("HandFilterBank.apply",)),
     ("classifier (features + MLP)", ("GestureClassifier.classify_batch",)),
     ("debounce", ("HandDebouncers.apply",)),
@@ -251,6 +252,7 @@ BUCKETS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("encode + publish", ("Publisher.publish_commands", "TeleopLoop._heartbeat")),
     ("loop, stats, status", ("TeleopLoop.run",)),
 )
+# fmt: on
 LOOP_MARKERS = ("TeleopLoop.run", "bare_child.<locals>.")
 START_UP = ("_find_and_load", "create_from_options", "_Slot.__init__", "_Slot.ready_to_search")
 WAITS = ("Condition.wait", "Event.wait", "Future.result", "select ", "sleep ")
@@ -259,9 +261,7 @@ WAITS = ("Condition.wait", "Event.wait", "Future.result", "select ", "sleep ")
 def bucket_of(thread: str, frames: list[str]) -> str | None:
     """The bucket of one sample's stack (root first); None: start-up, shutdown or a wait."""
     names = [re.sub(r"0x[0-9a-f]+ ", "", f) for f in frames]
-    if any(n.startswith(START_UP) for n in names) or any(
-        n.startswith(WAITS) for n in names[-3:]
-    ):
+    if any(n.startswith(START_UP) for n in names) or any(n.startswith(WAITS) for n in names[-3:]):
         return None
     if "MainThread" in thread and not any(n.startswith(LOOP_MARKERS) for n in names):
         return None
