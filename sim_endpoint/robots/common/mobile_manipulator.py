@@ -236,23 +236,29 @@ class MobileManipulatorController(RobotController):
             self._flush_servos()
         self._drive_chassis()
 
-    def _base_frame(self) -> tuple[tuple[float, float, float], float]:
-        """The base link's URDF frame (PyBullet reports the centre of mass): position, yaw."""
+    def _frames(self) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+        """Centre of mass and base-link URDF frame positions and the base yaw, from one
+        PyBullet readout (PyBullet reports the centre of mass)."""
         com_pos, com_orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         pos, orn = p.multiplyTransforms(com_pos, com_orn, *self._com_to_frame)
-        return pos, p.getEulerFromQuaternion(orn)[2]
+        return com_pos, pos, p.getEulerFromQuaternion(orn)[2]
+
+    def _base_frame(self) -> tuple[tuple[float, float, float], float]:
+        """The base link's URDF frame: position, yaw."""
+        _, pos, yaw = self._frames()
+        return pos, yaw
 
     def _com_offset(self) -> tuple[float, float]:
-        com_pos, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        pos, _ = self._base_frame()
+        com_pos, pos, _ = self._frames()
         return com_pos[0] - pos[0], com_pos[1] - pos[1]
 
     def _drive_chassis(self) -> None:
-        """Make the base frame move with the limited twist (v along its heading, omega)."""
-        _, yaw = self._base_frame()
+        """Make the base frame move with the limited twist (v along its heading, omega).
+        Runs every physics tick: one pose readout, one velocity readout, one reset."""
+        com_pos, pos, yaw = self._frames()
+        rx, ry = com_pos[0] - pos[0], com_pos[1] - pos[1]
         lin, ang = p.getBaseVelocity(self.body, physicsClientId=self.client)
         v, omega = self.drive.v, self.drive.omega
-        rx, ry = self._com_offset()
         p.resetBaseVelocity(
             self.body,
             (v * math.cos(yaw) - omega * ry, v * math.sin(yaw) + omega * rx, lin[2]),
