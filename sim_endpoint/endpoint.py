@@ -10,12 +10,15 @@ One control tick is one physics step (1/240 s). Each tick:
    RobotState (at 240 Hz physics that is every 4 or 5 ticks, 50 Hz on average).
 
 A command received while waiting for tick k is actuated by the physics step of
-tick k: the command-to-actuation delay is at most one tick.
+tick k: the command-to-actuation delay is at most one tick. In realtime mode the loop
+wakes only for the ticks that publish a state and for input, and runs the ticks that
+have come due in between as a burst (``_run_paced``).
 """
 
 from __future__ import annotations
 
 import math
+import select
 import statistics
 import time
 from collections import deque
@@ -235,11 +238,26 @@ class Endpoint:
 
     # -- loops ----------------------------------------------------------------------------------
 
-    def _poll(self, timeout: float) -> None:
+    def _poll(self, timeout: float) -> int:
+        """Dispatch what the transport has (waiting up to ``timeout`` s for it)."""
         if self.transport is not None:
-            self.transport.poll(timeout)
-        elif timeout > 0:
+            return self.transport.poll(timeout)
+        if timeout > 0:
             time.sleep(timeout)
+        return 0
+
+    def _wait(self, timeout: float) -> None:
+        """Sleep up to ``timeout`` s or until the transport has input (not dispatched)."""
+        if timeout <= 0:
+            return
+        if self.transport is None:
+            time.sleep(timeout)
+        else:
+            select.select([self.transport.fileno()], [], [], timeout)
+
+    def _state_tick(self) -> int:
+        """The tick count whose step publishes the next RobotState (see ``tick``)."""
+        return math.ceil((self._next_state - 1e-9) / self.dt - 1e-9)
 
     def run(self, on_tick: Callable[[], None] | None = None) -> EndpointStats:
         """Run until `request_stop()` or the configured duration (sim time).
@@ -251,9 +269,54 @@ class Endpoint:
             if self.config.duration_s is None
             else round(self.config.duration_s * self.config.physics_hz)
         )
+        if self.config.realtime and not self.config.gui:
+            self._run_paced(on_tick, end_tick)
+        else:
+            self._run_every_tick(on_tick, end_tick)
+        return self.stats
+
+    def _running(self, end_tick: int | None) -> bool:
+        return not self._stop and (end_tick is None or self.world.tick < end_tick)
+
+    def _run_paced(self, on_tick: Callable[[], None] | None, end_tick: int | None) -> None:
+        """Realtime, waking only when something must happen on time.
+
+        Tick n (the step that brings the count to n) is due n - 1 ticks after the start.
+        The loop sleeps until the next tick that publishes a RobotState, or until the
+        transport has input; then it runs every tick that has come due (a burst of up to
+        one state period, 4-5 ticks at 240 Hz / 50 Hz), and dispatches the input after
+        them, so a command acts from the first tick due after it arrived. After a command
+        it wakes for the next tick: the command-to-actuation delay stays at most one tick.
+        Physics, commands and states happen at the same sim times and the states leave at
+        the same wall times as when waking for every tick, with about 50 wake-ups a
+        second instead of 240 (each costs a cold cache; bench/sim_rtf.py)."""
+        start, start_tick = time.monotonic(), self.world.tick
+        dt = self.dt
+        while self._running(end_tick):
+            now = time.monotonic()
+            while self._running(end_tick) and start + (self.world.tick - start_tick) * dt <= now:
+                self.tick()
+                if on_tick is not None:
+                    on_tick()
+                now = time.monotonic()
+                if now - (start + (self.world.tick - start_tick) * dt) > 0.1:
+                    self.stats.overruns += 1  # cannot keep up: re-anchor the clock
+                    start, start_tick = now, self.world.tick
+            if not self._running(end_tick):
+                break
+            if self._poll(0.0):
+                wake_tick = self.world.tick + 1  # apply it on time
+            else:
+                wake_tick = self._state_tick()
+                if end_tick is not None:
+                    wake_tick = min(wake_tick, end_tick)
+            self._wait(start + (wake_tick - 1 - start_tick) * dt - time.monotonic())
+
+    def _run_every_tick(self, on_tick: Callable[[], None] | None, end_tick: int | None) -> None:
+        """As fast as possible, or realtime waking for every tick (the GUI: smooth)."""
         start = time.monotonic()
         start_tick = self.world.tick
-        while not self._stop and (end_tick is None or self.world.tick < end_tick):
+        while self._running(end_tick):
             self._poll(0.0)
             self.tick()
             if on_tick is not None:
@@ -266,7 +329,6 @@ class Endpoint:
             if time.monotonic() - deadline > 0.1:
                 self.stats.overruns += 1
                 start, start_tick = time.monotonic(), self.world.tick
-        return self.stats
 
     def run_for(self, seconds: float) -> None:
         """Step `seconds` of sim time as fast as possible, dispatching between ticks."""
