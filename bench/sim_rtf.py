@@ -1,6 +1,7 @@
 """Sim endpoint: real-time factor per robot and scene, and receive -> apply latency.
 
     .venv/bin/python bench/sim_rtf.py [--seconds 10] [--repeats 3] [--cpu 0]
+    .venv/bin/python bench/sim_rtf.py --skip-rtf --skip-latency   # realtime CPU only
 
 1. Real-time factor: each (robot, scene, load) case runs in a fresh process pinned
    to one core, headless (PyBullet DIRECT), physics at 240 Hz, stepping as fast as
@@ -10,7 +11,14 @@
    one IK solve per command). RTF = sim seconds / CPU seconds of the process (what
    one core can do, independent of other load on a shared machine); the wall-clock
    RTF is printed too. Medians of the repeats. Target: >= 3x for every robot.
-2. Latency (needs root for a private network namespace): a realtime endpoint
+2. Realtime CPU (needs root): the real `gesture-sim` process, realtime (240 Hz physics,
+   RobotState at 50 Hz), in a private network namespace, fed a daemon-like 30 Hz stream
+   (BaseVelocity + ArmTarget + Gripper + ModeState) by a script_sender process that also
+   records every RobotState. Endpoint CPU = its process CPU time over the stream's wall
+   time (% of one core), per robot, median of the repeats; with the received state rate
+   and the spacing of the states' stamps (20 ms when the loop keeps real time). Also
+   `idle` (no commands). Target: <= 15 % of a core for the Husky.
+3. Latency (needs root for a private network namespace): a realtime endpoint
    process receives a 50 Hz command stream from a script_sender process over LCM
    udpm; it reports wire latency (sender stamp -> callback) and receive ->
    actuated (callback -> the physics step that applies it), in ms.
@@ -239,6 +247,81 @@ def bench_latency(args) -> list[dict]:
     return rows
 
 
+STREAM = [
+    {"type": "BaseVelocity", "v": 0.1, "omega": 0.05},
+    {"type": "ArmTarget", "joint_mask": 1, "joint_positions": [0.1] + [0] * 6},
+    {"type": "Gripper", "opening": 0.5},
+    {"type": "ModeState", "mode": "ACTIVE"},
+]
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def realtime_cpu(robot: str, seconds: float, load: str = "stream", work: Path | None = None):
+    """One realtime gesture-sim process for ``seconds`` of a 30 Hz stream (or ``idle``):
+    its CPU (% of one core), the RobotState rate received and the states' stamp spacing."""
+    sys.path.insert(0, str(ROOT))
+    from tests.support.netns import NetNamespace
+
+    sim = Path(sys.executable).parent / "gesture-sim"
+    with NetNamespace() as ns, tempfile.TemporaryDirectory(dir=work) as tmp:
+        script, states = Path(tmp) / "stream.json", Path(tmp) / "states.jsonl"
+        messages = STREAM if load == "stream" else []
+        script.write_text(json.dumps({"rate_hz": 30, "segments": [
+            {"duration": seconds, "messages": messages}]}))  # fmt: skip
+        endpoint = ns.popen([str(sim), "--transport", "lcm", "--lcm-url", LCM_URL, "--robot",
+                             robot], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+        sender = ns.popen([sys.executable, "-m", "tests.support.script_sender", "--transport",
+                           "lcm", "--lcm-url", LCM_URL, "--wait-state", "60", "--record",
+                           str(states), str(script)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL)  # fmt: skip
+        deadline = time.monotonic() + 90
+        while not (states.exists() and states.stat().st_size) and time.monotonic() < deadline:
+            time.sleep(0.02)  # the first RobotState: the endpoint is up, the stream starts
+        cpu0, t0 = _cpu_seconds(endpoint.pid), time.monotonic()
+        sender.wait(timeout=seconds + 120)
+        cpu1, t1 = _cpu_seconds(endpoint.pid), time.monotonic()
+        endpoint.terminate()
+        endpoint.wait(timeout=30)
+        rows = [json.loads(x) for x in states.read_text().splitlines() if x.strip()]
+    # states go out every 4.8 ticks (every 4th or 5th): rate from the first and last stamp
+    stamps = [r["stamp_us"] / 1e6 for r in rows]
+    span = stamps[-1] - stamps[0] if len(stamps) > 1 else math.nan
+    return {
+        "robot": robot,
+        "load": load,
+        "cpu_pct": 100 * (cpu1 - cpu0) / (t1 - t0),
+        "state_hz": (len(stamps) - 1) / span if span > 0 else math.nan,
+        "states": len(stamps),
+    }
+
+
+def bench_realtime_cpu(args) -> list[dict]:
+    if os.geteuid() != 0:
+        print("realtime CPU: skipped (needs root for a private network namespace)")
+        return []
+    rows = []
+    for robot, _scene in CASES:
+        if available(robot):
+            continue
+        for load in ("stream", "idle"):
+            runs = [realtime_cpu(robot, args.realtime_seconds, load) for _ in range(args.repeats)]
+            row = {"robot": robot, "load": load}
+            for key in ("cpu_pct", "state_hz"):
+                row[key] = statistics.median(r[key] for r in runs)
+            row["cpu_pct_runs"] = [r["cpu_pct"] for r in runs]
+            rows.append(row)
+            print(f"{robot:16s} realtime {load:6s}: {row['cpu_pct']:5.1f} % of a core "
+                  f"(runs {', '.join(f'{c:.1f}' for c in row['cpu_pct_runs'])}), RobotState "
+                  f"{row['state_hz']:.2f} Hz (by their stamps; 50 when the loop keeps real time)",
+                  flush=True)  # fmt: skip
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="sim seconds per RTF run")
@@ -246,6 +329,9 @@ def main() -> int:
     parser.add_argument("--cpu", type=int, default=0, help="core the RTF runs are pinned to")
     parser.add_argument("--latency-seconds", type=float, default=10.0)
     parser.add_argument("--skip-latency", action="store_true")
+    parser.add_argument("--skip-rtf", action="store_true")
+    parser.add_argument("--skip-realtime-cpu", action="store_true")
+    parser.add_argument("--realtime-seconds", type=float, default=10.0)
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--case", nargs=3, metavar=("ROBOT", "SCENE", "LOAD"), help="(internal)")
     parser.add_argument("--latency-endpoint", metavar="ROBOT", help="(internal)")
@@ -261,10 +347,12 @@ def main() -> int:
         f"sim endpoint benchmark: {os.cpu_count()} cores, pinned to core {args.cpu}, "
         f"240 Hz physics, {args.seconds:g} s sim per run, median of {args.repeats}"
     )
-    rtf = bench_rtf(args)
+    rtf = [] if args.skip_rtf else bench_rtf(args)
+    realtime = [] if args.skip_realtime_cpu else bench_realtime_cpu(args)
     latency = [] if args.skip_latency else bench_latency(args)
     if args.json:
-        args.json.write_text(json.dumps({"rtf": rtf, "latency": latency}, indent=2))
+        out = {"rtf": rtf, "realtime_cpu": realtime, "latency": latency}
+        args.json.write_text(json.dumps(out, indent=2))
     print(f"load average: {os.getloadavg()[0]:.1f}")
     for r in rtf:
         if r["rtf_cpu"] < 3.0:
