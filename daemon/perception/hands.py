@@ -25,6 +25,8 @@ from typing import Literal
 
 import cv2
 import numpy as np
+from gesture_teleop.daemon.native_log import quiet_native
+from gesture_teleop.daemon.perception import mediapipe_import
 from gesture_teleop.daemon.perception.handedness import (
     HandednessConfig,
     HandednessTracker,
@@ -33,6 +35,8 @@ from gesture_teleop.daemon.perception.handedness import (
 from gesture_teleop.daemon.perception.types import HandObservation
 
 RunningMode = Literal["video", "image"]
+
+mediapipe_import.install()  # before mediapipe is first imported: skip its drawing/audio parts
 
 
 def to_rgb(image_bgr: np.ndarray) -> np.ndarray:
@@ -107,6 +111,35 @@ class MonotonicTimestamps:
         return t_ms
 
 
+class QuietLandmarker:
+    """A MediaPipe landmarker whose construction, first frames and close (all that
+    MediaPipe, LiteRT and TFLite print to stderr) go through daemon/native_log.py."""
+
+    NOISY_FRAMES = 2  # the absl warnings come on the first frame
+
+    def __init__(self, create) -> None:
+        with quiet_native():
+            self._impl = create()
+        self._noisy = self.NOISY_FRAMES
+
+    def _call(self, method, *args):
+        if self._noisy <= 0:
+            return method(*args)
+        self._noisy -= 1
+        with quiet_native():
+            return method(*args)
+
+    def detect_for_video(self, image, timestamp_ms: int):
+        return self._call(self._impl.detect_for_video, image, timestamp_ms)
+
+    def detect(self, image):
+        return self._call(self._impl.detect, image)
+
+    def close(self) -> None:
+        with quiet_native():
+            self._impl.close()
+
+
 class LandmarkerOwner:
     """Closes the MediaPipe landmarker in ``self._landmarker`` exactly once."""
 
@@ -163,7 +196,7 @@ class LandmarkerSettings:
             min_hand_presence_confidence=self.min_hand_presence_confidence,
             min_tracking_confidence=self.min_tracking_confidence,
         )
-        return vision.HandLandmarker.create_from_options(options)
+        return QuietLandmarker(lambda: vision.HandLandmarker.create_from_options(options))
 
 
 class HandTracker(LandmarkerOwner):
@@ -207,7 +240,8 @@ class HandTracker(LandmarkerOwner):
 
     @property
     def landmarker(self):
-        """The underlying mediapipe HandLandmarker (for benchmarks timing MediaPipe alone)."""
+        """The underlying landmarker (for benchmarks timing MediaPipe alone): it has
+        ``detect_for_video`` and ``detect``."""
         return self._landmarker
 
     def observations(self, result, t_ms: int) -> list[HandObservation]:

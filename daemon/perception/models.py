@@ -194,6 +194,9 @@ def sha256_file(path: Path) -> str:
 
 def has_normalization_metadata(model: bytes) -> bool:
     """True if the tflite model carries NormalizationOptions on its first input tensor."""
+    from gesture_teleop.daemon.perception import mediapipe_import
+
+    mediapipe_import.install()
     from mediapipe.tasks.metadata import metadata_schema_py_generated as meta_fb
     from mediapipe.tasks.metadata import schema_py_generated as tflite_fb
 
@@ -224,6 +227,9 @@ def add_normalization_metadata(model: bytes, mean: float, std: float, name: str)
     passed here (checked)."""
     import flatbuffers
     import numpy as np
+    from gesture_teleop.daemon.perception import mediapipe_import
+
+    mediapipe_import.install()
     from mediapipe.tasks.metadata import metadata_schema_py_generated as meta_fb
     from mediapipe.tasks.metadata import schema_py_generated as tflite_fb
 

@@ -13,6 +13,7 @@ import numpy as np
 from gesture_teleop.daemon.perception.hands import (
     LandmarkerOwner,
     MonotonicTimestamps,
+    QuietLandmarker,
     RunningMode,
     mp_running_mode,
     to_mp_image,
@@ -48,7 +49,9 @@ class PoseTracker(LandmarkerOwner):
             min_pose_presence_confidence=min_pose_presence_confidence,
             min_tracking_confidence=min_tracking_confidence,
         )
-        self._landmarker = vision.PoseLandmarker.create_from_options(options)
+        self._landmarker = QuietLandmarker(
+            lambda: vision.PoseLandmarker.create_from_options(options)
+        )
         self._timestamps = MonotonicTimestamps()
 
     def detect(self, image_bgr: np.ndarray, t_ms: int = 0) -> np.ndarray | None:
