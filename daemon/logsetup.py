@@ -10,6 +10,17 @@ from collections.abc import Mapping
 FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
+class CurrentStderr:
+    """Writes to whatever ``sys.stderr`` is at the time: while daemon/native_log.py points
+    fd 2 elsewhere, it points ``sys.stderr`` at the real stderr, and our lines go there."""
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+
 def under_systemd(environ: Mapping[str, str]) -> bool:
     """systemd sets ``INVOCATION_ID`` for every unit and ``JOURNAL_STREAM`` when
     stdout/stderr go to the journal."""
@@ -31,13 +42,13 @@ def setup_logging(level: str = "info", environ: Mapping[str, str] | None = None)
             from systemd.journal import JournalHandler
         except ImportError:
             missing_journal = True
-            handler = logging.StreamHandler(sys.stderr)
+            handler = logging.StreamHandler(CurrentStderr())
         else:
             handler = JournalHandler(SYSLOG_IDENTIFIER="gesture-daemon")
             handler.setFormatter(logging.Formatter("%(name)s: %(message)s"))
             target = "journal"
     else:
-        handler = logging.StreamHandler(sys.stderr)
+        handler = logging.StreamHandler(CurrentStderr())
     if target == "stderr":
         handler.setFormatter(logging.Formatter(FORMAT))
     handler._gesture_teleop = True  # type: ignore[attr-defined]

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from gesture_teleop.daemon import native_log
 from gesture_teleop.daemon.config import ConfigError, DaemonConfig, Layer, load_config
 from gesture_teleop.daemon.feeds import (
     FastFeed,
@@ -123,6 +124,8 @@ def run_service(
         print(f"gesture-daemon: {exc}", file=sys.stderr)
         return 2
     setup_logging(config.service.log_level, environ)
+    # before any model or camera: native libraries' output to our log (daemon/native_log.py)
+    native_log.configure(verbose=config.service.log_level == "debug")
     signal_flags = SignalFlags().install()  # early: a SIGTERM during start-up still stops cleanly
     try:
         return _run(config, config_path, flags, environ, signal_flags)

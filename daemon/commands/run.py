@@ -102,7 +102,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--preview-port", type=int, metavar="PORT", help="serve the preview (0 = off, default)"
     )
     group.add_argument("--preview-bind", metavar="ADDR", help="preview address (127.0.0.1)")
-    group.add_argument("--log-level", choices=("debug", "info", "warning", "error"))
+    group.add_argument(
+        "--log-level",
+        choices=("debug", "info", "warning", "error"),
+        help="info by default; debug also shows what MediaPipe, LiteRT and FFmpeg print",
+    )
+    group.add_argument(
+        "-v",
+        "--verbose",
+        dest="log_level",
+        action="store_const",
+        const="debug",
+        help="the same as --log-level debug",
+    )
     group.add_argument(
         "--check-config",
         action="store_true",
