@@ -90,7 +90,9 @@ class PerceptionConfig:
     hand_model: str = ""  # empty: the model cache (fetched when missing)
     pose_model: str = ""
     models_dir: str = ""
-    model_variant: str = "full"  # full | lite (the cached hand landmarker)
+    # full | lite (the cached hand landmarker) | auto (time both on the first frames and
+    # keep full if it fits the frame rate, else lite: daemon/perception/auto_variant.py)
+    model_variant: str = "full"
     fetch_models: bool = True  # fetch missing models from PyPI (see `gesture-daemon models`)
     mirror: bool = False  # True for a selfie (mirrored) camera image
     num_hands: int = 2
@@ -110,8 +112,13 @@ class PerceptionConfig:
     filter_d_cutoff: float = 1.0
 
     def __post_init__(self) -> None:
-        variants = ("full", "lite")
+        variants = ("full", "lite", "auto")
         _require(self.model_variant in variants, "perception.model_variant", f"one of {variants}")
+        _require(
+            not (self.model_variant == "auto" and self.hand_model),
+            "perception.model_variant",
+            "auto picks between the cached full and lite models; not with hand_model",
+        )
         _require(self.num_hands in (1, 2), "perception.num_hands", "must be 1 or 2")
         trackers = ("parallel", "single")
         _require(self.hand_tracker in trackers, "perception.hand_tracker", f"one of {trackers}")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from argparse import Namespace
+from pathlib import Path
 from typing import Any
 
 from gesture_teleop.daemon.config import DaemonConfig
@@ -34,6 +35,12 @@ class Perception:
         self.filters = filters
         self.hands = hands
         self.pose = pose
+        self.variant = "custom"  # the hand model: full | lite | custom (--hand-model)
+
+    @property
+    def model_variant(self) -> str:
+        """The hand model in use (``auto`` while --model-variant auto is still probing)."""
+        return getattr(self.hands, "model_variant", self.variant)
 
     def track(self, item: Frame | Observation) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
@@ -66,24 +73,32 @@ class Perception:
                 tracker.close()
 
 
-def model_namespace(config: DaemonConfig) -> Namespace:
+def model_namespace(config: DaemonConfig, variant: str | None = None) -> Namespace:
     p = config.perception
     return Namespace(
         models_dir=p.models_dir or None,
-        model_variant=p.model_variant,
+        model_variant=variant or p.model_variant,
         hand_model=p.hand_model or None,
         pose_model=p.pose_model or None,
         no_fetch=not p.fetch_models,
     )
 
 
-def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: bool) -> Perception:
-    """Load the classifier and, for image sources, the MediaPipe models (fetched if missing)."""
+def build_perception(
+    config: DaemonConfig,
+    *,
+    needs_pose: bool,
+    needs_trackers: bool,
+    frame_budget_s: float = 1 / 30,
+) -> Perception:
+    """Load the classifier and, for image sources, the MediaPipe models (fetched if missing).
+    ``frame_budget_s`` (1 / the camera's fps) is what --model-variant auto fits a model to."""
     from gesture_teleop.daemon.perception.classifier import GestureClassifier
 
     p = config.perception
     hands = pose = None
     if needs_trackers:
+        from gesture_teleop.daemon.perception.auto_variant import AutoVariantHands
         from gesture_teleop.daemon.perception.hands import HandTracker
         from gesture_teleop.daemon.perception.models import models_from_args
         from gesture_teleop.daemon.perception.parallel_hands import (
@@ -93,7 +108,9 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
         )
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
-        paths = models_from_args(model_namespace(config), need_pose=needs_pose)
+        auto = p.model_variant == "auto"
+        variant = "full" if auto else p.model_variant
+        paths = models_from_args(model_namespace(config, variant), need_pose=needs_pose)
         options = {
             "num_hands": p.num_hands,
             "min_hand_detection_confidence": p.min_detection_confidence,
@@ -101,19 +118,32 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
             "min_tracking_confidence": p.min_tracking_confidence,
             "mirror": p.mirror,
         }
-        if p.num_hands == 1:  # MediaPipe's own: it searches only while it tracks nothing
-            hands = HandTracker(paths.hand, **options)
-        else:
+
+        def hand_tracker(model: Path):
+            if p.num_hands == 1:  # MediaPipe's own: it searches only while it tracks nothing
+                return HandTracker(model, **options)
             tracker = ParallelHandTracker if p.hand_tracker == "parallel" else SerialHandTracker
             search = ParallelTrackingConfig(search_every=p.palm_search_every)
-            hands = tracker(paths.hand, config=search, **options)
+            return tracker(model, config=search, **options)
+
+        if auto:
+            lite = models_from_args(model_namespace(config, "lite"), need_pose=False).hand
+            model = {"full": paths.hand, "lite": lite}
+            hands = AutoVariantHands(
+                lambda v: hand_tracker(model[v]), frame_budget_s=frame_budget_s
+            )
+        else:
+            hands = hand_tracker(paths.hand)
         if needs_pose:
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))
-    return Perception(
+    perception = Perception(
         GestureClassifier.load(mirrored_image=p.mirror),
         HandDebouncers(DebounceConfig(p.debounce_enter_frames, p.debounce_exit_frames)),
         filters,
         hands=hands,
         pose=pose,
     )
+    if not p.hand_model:
+        perception.variant = p.model_variant
+    return perception

@@ -153,18 +153,19 @@ def _run(
     log.info("config: %s", config.path or "(defaults, no file)")
     closers: list[Callable[[], None]] = [feed.close]
     try:
+        fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
         try:
             perceive = build_perception(
                 config,
                 needs_pose=policy.needs_pose,
                 needs_trackers=getattr(feed, "kind", "frames") == "frames",
+                frame_budget_s=1.0 / fps,
             )
         except ModelError as exc:
             print(f"gesture-daemon: {exc}", file=sys.stderr)
             return 1
         closers.append(perceive.close)
         frame_timeout = config.loop.frame_timeout_s
-        fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
         settings = dataclasses.replace(config.loop, frame_timeout_s=max(frame_timeout, 2.5 / fps))
 
         if signal_flags.stop_requested:  # signalled while the models loaded: nothing was sent
@@ -205,11 +206,12 @@ def _run(
             threaded_perception=not settings.as_fast_as_possible,
         )
         log.info(
-            "running: source=%s profile=%s transport=%s rate=%.0f Hz",
+            "running: source=%s profile=%s transport=%s rate=%.0f Hz model=%s",
             config.source.spec,
             config.policy.profile,
             config.transport.name,
             settings.command_rate_hz,
+            getattr(perceive, "model_variant", "none"),
         )
         return loop.run()
     finally:

@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="TOML config (default: /etc/...)")
     before = {action.dest for action in parser._actions}
     add_transport_arguments(parser)
-    add_model_arguments(parser)
+    add_model_arguments(parser, auto=True)
     shared = [a.dest for a in parser._actions if a.dest not in before and a.dest != "help"]
     parser.set_defaults(**dict.fromkeys(shared))  # "not given": the config decides
 

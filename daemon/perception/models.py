@@ -540,8 +540,9 @@ def _missing_message(models_dir: Path, reason: str) -> str:
 # --------------------------------------------------------------------------- CLI helpers
 
 
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """The model flags shared by `run`, `record` and `classify`."""
+def add_model_arguments(parser: argparse.ArgumentParser, *, auto: bool = False) -> None:
+    """The model flags shared by `run`, `record` and `classify`; ``auto``: the variant may
+    be ``auto`` (`run`: time both on the first frames, daemon/perception/auto_variant.py)."""
     group = parser.add_argument_group("models")
     group.add_argument(
         "--models-dir",
@@ -551,9 +552,10 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--model-variant",
-        choices=VARIANTS,
+        choices=(*VARIANTS, "auto") if auto else VARIANTS,
         default="full",
-        help="hand landmarker from the cache: full (accurate) or lite (faster)",
+        help="hand landmarker from the cache: full (accurate) or lite (faster)"
+        + ("; auto: time both on the first frames, full if it fits the frame rate" if auto else ""),
     )
     group.add_argument(
         "--hand-model",
