@@ -98,6 +98,7 @@ class Snapshot:
     camera_ok: bool
     dropped_frames: int
     errors: int
+    model: str = ""  # the hand model in use: full | lite | auto (still probing) | custom
 
     def heartbeat(self) -> Heartbeat:
         """The wire form, clamped to the protocol's ranges (an as-fast-as-possible replay
@@ -121,6 +122,8 @@ class Snapshot:
             camera_ok=self.camera_ok,
             dropped_frames=min(self.dropped_frames, UINT32_MAX),
             errors=min(self.errors, UINT32_MAX),
+            # hook: the auth branch's Heartbeat.model_variant takes the live variant here,
+            # model_variant=MODEL_VARIANTS.get(self.model, ModelVariant.UNKNOWN),
         )
 
     def status_line(self) -> str:
@@ -129,6 +132,7 @@ class Snapshot:
             f"fps={self.fps:.1f} latency={self.latency_ms:.0f}ms track={self.track_ms:.0f}ms "
             f"hands={self.hands_tracked} camera={'ok' if self.camera_ok else 'FAULT'} "
             f"dropped={self.dropped_frames} errors={self.errors}"
+            + (f" model={self.model}" if self.model else "")
         )
 
 
@@ -314,6 +318,7 @@ class TeleopLoop:
             camera_ok=self.fresh(now),
             dropped_frames=self.feed.dropped,
             errors=self.errors + self.feed.errors + self.publisher.errors,
+            model=getattr(self.perceive, "model_variant", ""),
         )
 
     def policy_time(self, now: float) -> float:

@@ -125,6 +125,7 @@ class PreviewServer:
             "camera_ok": status.camera_ok,
             "dropped_frames": status.dropped_frames,
             "errors": status.errors,
+            "model_variant": getattr(status, "model", ""),
             "hands": hands,
             "command": command_lines(commands),
             "buttons": [b.label for b in self.buttons],
