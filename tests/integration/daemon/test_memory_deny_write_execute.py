@@ -71,7 +71,7 @@ def test_daemon_drives_the_endpoint_under_the_filter(
     clip = _clip(shared_data, tmp_path / "clip.avi")
     sim = netns.popen(
         [*MDWE, str(BIN / "gesture-sim"), "--transport", "lcm", "--lcm-url", URL,
-         "--robot", robot, "--duration", "60", "--snapshot-every", "2",
+         "--robot", robot, "--duration", "60", "--snapshot-every", "1",
          "--snapshot-dir", str(tmp_path / "snapshots")],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
