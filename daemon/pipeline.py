@@ -35,12 +35,12 @@ class Perception:
         self.filters = filters
         self.hands = hands
         self.pose = pose
-        self.variant = "custom"  # the hand model: full | lite | custom (--hand-model)
 
     @property
     def model_variant(self) -> str:
-        """The hand model in use (``auto`` while --model-variant auto is still probing)."""
-        return getattr(self.hands, "model_variant", self.variant)
+        """The hand model in use: full | lite | custom (--hand-model) | auto (still probing
+        with --model-variant auto); empty without a hand tracker (a trace)."""
+        return getattr(self.hands, "model_variant", "")
 
     def track(self, item: Frame | Observation) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
@@ -134,16 +134,14 @@ def build_perception(
             )
         else:
             hands = hand_tracker(paths.hand)
+            hands.model_variant = "custom" if p.hand_model else p.model_variant
         if needs_pose:
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))
-    perception = Perception(
+    return Perception(
         GestureClassifier.load(mirrored_image=p.mirror),
         HandDebouncers(DebounceConfig(p.debounce_enter_frames, p.debounce_exit_frames)),
         filters,
         hands=hands,
         pose=pose,
     )
-    if not p.hand_model:
-        perception.variant = p.model_variant
-    return perception

@@ -200,6 +200,8 @@ class LandmarkerSettings:
 
 
 class HandTracker(LandmarkerOwner):
+    model_variant = "custom"  # which cached model (full | lite), set by whoever built it
+
     def __init__(
         self,
         model_path: str | Path,

@@ -199,6 +199,7 @@ class SlotHandTracker:
     (:class:`SerialHandTracker`). Drop-in for :class:`~.hands.HandTracker` in VIDEO mode."""
 
     running_mode = "video"
+    model_variant = "custom"  # which cached model (full | lite), set by whoever built it
 
     def __init__(
         self,
