@@ -200,6 +200,73 @@ class PacedFeed(FastFeed):
         return frame
 
 
+class GrabbedPacedFeed(PacedFeed):
+    """A finite source at its own frame rate, decoded by a grabber thread as a camera's
+    frames are: the frame after the one handed over is decoded at once, in parallel with
+    the loop's tracking, and put out at its due time into a newest-only slot (a frame not
+    taken before the next one is due is dropped). The daemon's paced file sources use it,
+    so a 1280x720 H.264 decode (2-5 ms) is not added to every frame's time; `PacedFeed`
+    (everything on the caller's thread) remains for tests with a fake clock."""
+
+    def __init__(self, source: FrameSource, retryable, speed: float = 1.0) -> None:
+        super().__init__(source, retryable, speed=speed)
+        self._cond = threading.Condition()
+        self._slot: Frame | None = None
+        self._ended = False
+        self._closing = threading.Event()
+        # started by the first wait(): the source's clock starts when the loop does
+        self._thread = threading.Thread(target=self._grab, name="paced-grabber", daemon=True)
+
+    def _read(self) -> Frame | None:
+        """As FastFeed's, but the end is reported by ``wait`` once the last frame is out."""
+        while True:
+            try:
+                return self._source.read()
+            except self._retryable as exc:  # a corrupt file in a folder: skip it
+                self.errors += 1
+                self.last_error = str(exc)
+                log.warning("skipping a bad frame: %s", exc)
+
+    def _grab(self) -> None:
+        while not self._closing.is_set():
+            frame = self._take()  # decode now, while the loop tracks the previous frame
+            if frame is None:
+                with self._cond:
+                    self._ended = True
+                    self._cond.notify_all()
+                return
+            due = self._due(frame)
+            if self._closing.wait(max(0.0, due - self._clock())):
+                return
+            frame.stamp_us = wall_us() - int(max(0.0, self._clock() - due) * 1e6)
+            with self._cond:
+                if self._slot is not None:
+                    self.dropped += 1  # the loop was busy: only the newest frame counts
+                self._slot = frame
+                self._cond.notify_all()
+
+    def wait(self, deadline: float) -> Frame | None:
+        if not self._thread.ident and not self._closing.is_set():  # not started yet
+            self._thread.start()
+        with self._cond:
+            while self._slot is None:
+                if self._ended:
+                    self.exhausted = True
+                    return None
+                remaining = deadline - self._clock()
+                if remaining <= 0:
+                    return None
+                self._cond.wait(remaining)
+            frame, self._slot = self._slot, None
+            return frame
+
+    def close(self) -> None:
+        self._closing.set()
+        if self._thread.ident:
+            self._thread.join(timeout=2.0)
+        super().close()
+
+
 class LiveFeed:
     """A camera read by a grabber thread that keeps only the newest frame."""
 

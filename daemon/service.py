@@ -19,6 +19,7 @@ from gesture_teleop.daemon.config import ConfigError, DaemonConfig, Layer, load_
 from gesture_teleop.daemon.feeds import (
     FastFeed,
     Feed,
+    GrabbedPacedFeed,
     LiveFeed,
     LoopingSource,
     PacedFeed,
@@ -97,7 +98,10 @@ def build_feed(config: DaemonConfig) -> Feed:
     retryable = (sources.CorruptFrame,)
     if config.loop.as_fast_as_possible:
         return FastFeed(source, retryable)
-    return PacedFeed(source, retryable, speed=config.source.replay_speed)
+    speed = config.source.replay_speed
+    if getattr(source, "kind", "frames") == "frames":  # images to decode: as a camera does
+        return GrabbedPacedFeed(source, retryable, speed=speed)
+    return PacedFeed(source, retryable, speed=speed)  # a trace: nothing to decode
 
 
 def check_config(config_path: str | None, flags: Layer) -> int:

@@ -88,3 +88,38 @@ def test_looping_source_keeps_time_increasing(tmp_path: Path) -> None:
     times = [feed.wait(0.0).t for _ in range(20)]  # 6 frames per round
     assert all(b > a for a, b in itertools.pairwise(times))
     assert not feed.exhausted
+
+
+def test_grabbed_paced_feed_decodes_on_its_own_thread_and_keeps_the_rate(tmp_path: Path):
+    """The daemon's paced file feed: frames out at the source rate, decoded by a grabber
+    thread (not the caller's), a busy loop gets the newest frame and the rest are counted."""
+    import threading
+
+    from gesture_teleop.daemon.feeds import GrabbedPacedFeed
+
+    threads: set[str] = set()
+
+    class ThreadNoting(CountingSource):
+        def read(self):
+            threads.add(threading.current_thread().name)
+            return super().read()
+
+    source = ThreadNoting(trace_file(tmp_path, 1.0))
+    feed = GrabbedPacedFeed(source, (CorruptFrame,))
+    try:
+        begin = time.monotonic()
+        first = feed.wait(time.monotonic() + 0.5)
+        assert first is not None and first.index == 0
+        time.sleep(0.2)  # the loop is busy for six frame periods
+        late = feed.wait(time.monotonic() + 0.1)
+        assert late.index in (5, 6, 7, 8) and feed.dropped == late.index - 1
+        got = [late]
+        while not feed.exhausted:
+            frame = feed.wait(time.monotonic() + 0.2)
+            if frame is not None:
+                got.append(frame)
+        assert [f.index for f in got] == list(range(late.index, 30))
+        assert 0.9 <= time.monotonic() - begin <= 1.6  # 30 frames at 30 fps, not faster
+        assert threads == {"paced-grabber"}
+    finally:
+        feed.close()
