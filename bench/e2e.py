@@ -33,6 +33,10 @@ demo/bus_recorder.py:
    time from the last BaseVelocity received to the endpoint's base_v < 0.01 m/s.
 5. **--model lite vs full**: bare fps on the same frames, daemon fps, and accuracy on
    the shared labelled images (bench/accuracy.py's evaluate()).
+6. **Issue 17** (bench/e2e_perf.py, ``--perf-only`` runs just these): the overhead by CPU
+   per frame with both trackers (bench/overhead.py), one-hand fps on the 1280x720 finger
+   video, the second-hand onset, the endpoint's CPU, start-up time and stderr lines,
+   and what ``--model-variant auto`` picks.
 """
 
 from __future__ import annotations
@@ -62,6 +66,7 @@ SEED_000_FPS = 15.0
 sys.path.insert(0, str(ROOT / "demo"))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from e2e_perf import perf_rows, perf_runs  # noqa: E402
 from report import by_type, frame_latencies, load  # noqa: E402
 from teleop_demo import Bus, Tail, real_pid, stop_process, wait_until  # noqa: E402
 
@@ -437,6 +442,22 @@ def accuracy(variant: str) -> dict:
     return {"per_class": per_class, "overall": correct / hands, "hands": hands, "no_hand": missed}
 
 
+def perf_only(bus: Bus, work: Path, video: Path, args) -> int:
+    """``--perf-only``: the issue-17 rows alone (bench/e2e_perf.py)."""
+    began, load_before = time.monotonic(), uptime()
+    perf = perf_runs(bus, work, video, VIDEO, args.repeats)
+    print(f"\nbefore: {load_before}\nafter: {uptime()}\nwall time "
+          f"{time.monotonic() - began:.0f} s\n")  # fmt: skip
+    table = perf_rows(perf, 0.0, 0.0, 0.0)
+    width = max(len(r[0]) for r in table)
+    for name, value, note in table:
+        print(f"{name:<{width}}  {value:>26}  {note}")
+    if args.json:
+        out = {"machine": machine(), "uptime_before": load_before, "uptime_after": uptime()}
+        args.json.write_text(json.dumps({**out, "perf": perf}, indent=2, default=str))
+    return 0
+
+
 # -- main ---------------------------------------------------------------------------------
 
 
@@ -451,6 +472,8 @@ def main(argv: list[str] | None = None) -> int:
         help="only the paced capture -> wire runs (both models, with and without the "
         "endpoint), --repeats times each",
     )
+    parser.add_argument("--perf-only", action="store_true", help="only the issue-17 rows")
+    parser.add_argument("--skip-perf", action="store_true", help="without the issue-17 rows")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--endpoint-child", metavar="ROBOT", help="(internal)")
     parser.add_argument("--lcm-url", help="(internal)")
@@ -473,6 +496,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.paced_only:
             try:
                 return paced_repeats(bus, work, video, args.repeats)
+            finally:
+                bus.close()
+        if args.perf_only:
+            try:
+                return perf_only(bus, work, video, args)
             finally:
                 bus.close()
         rows: dict[str, list[dict]] = {}
@@ -514,6 +542,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  lite onsets: {lite_onsets['right_fist_to_close_ms']:.0f} ms", flush=True)
             stop = deadman(bus, work)
             print(f"  deadman: {stop['stop_ms']:.0f} ms", flush=True)
+            perf = {} if args.skip_perf else perf_runs(bus, work, video, VIDEO, args.repeats)
         finally:
             bus.close()
     acc = {} if args.skip_accuracy else {v: accuracy(v) for v in ("full", "lite")}
@@ -608,6 +637,7 @@ def main(argv: list[str] | None = None) -> int:
          f"{first_full['two_hand_frames']} / {first_lite['two_hand_frames']}",
          f"of {first_full['frames']}"),
     ]  # fmt: skip
+    table += perf_rows(perf, bare, single, daemon)
     for variant, a in acc.items():
         classes = ", ".join(f"{k} {v:.1%}" for k, v in sorted(a["per_class"].items()))
         table.append(
@@ -630,6 +660,7 @@ def main(argv: list[str] | None = None) -> int:
             "onsets": onsets,
             "lite_onsets": lite_onsets,
             "deadman": stop,
+            "perf": perf,
             "accuracy": acc,
             "table": table,
         }
