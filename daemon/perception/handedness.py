@@ -30,6 +30,7 @@ share a label.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -150,14 +151,18 @@ class HandednessTracker:
         if not tracks or not centres:
             return best
         k = min(len(tracks), len(centres))
+        # every distance once (math.dist on 2-vectors: a few µs per frame instead of the
+        # ~50 µs of np.linalg.norm calls in the loops below)
+        dist = [[math.dist(c, t.centre) for t in tracks] for c in centres]
         for dets in itertools.permutations(range(len(centres)), k):
             for trks in itertools.permutations(range(len(tracks)), k):
-                pairs = {
-                    d: tracks[t]
+                close = [
+                    (d, t)
                     for d, t in zip(dets, trks, strict=True)
-                    if np.linalg.norm(centres[d] - tracks[t].centre) <= self.config.max_jump
-                }
-                cost = sum(np.linalg.norm(centres[d] - tr.centre) for d, tr in pairs.items())
+                    if dist[d][t] <= self.config.max_jump
+                ]
+                pairs = {d: tracks[t] for d, t in close}
+                cost = sum(dist[d][t] for d, t in close)
                 # Prefer more matches, then lower cost.
                 if len(pairs) > len(best) or (len(pairs) == len(best) and cost < best_cost):
                     best, best_cost = pairs, cost
