@@ -246,8 +246,16 @@ class GrabbedPacedFeed(PacedFeed):
                 self._cond.notify_all()
 
     def wait(self, deadline: float) -> Frame | None:
-        if not self._thread.ident and not self._closing.is_set():  # not started yet
+        if not self._thread.ident and not self._closing.is_set():
+            # the first frame as PacedFeed gives it: read now, due now (the source's clock
+            # starts here); the grabber takes over from the second
+            first = self._take()
             self._thread.start()
+            if first is None:
+                return None
+            self._due(first)
+            first.stamp_us = wall_us()
+            return first
         with self._cond:
             while self._slot is None:
                 if self._ended:

@@ -91,17 +91,18 @@ def test_looping_source_keeps_time_increasing(tmp_path: Path) -> None:
 
 
 def test_grabbed_paced_feed_decodes_on_its_own_thread_and_keeps_the_rate(tmp_path: Path):
-    """The daemon's paced file feed: frames out at the source rate, decoded by a grabber
-    thread (not the caller's), a busy loop gets the newest frame and the rest are counted."""
+    """The daemon's paced file feed: the first frame at once (as PacedFeed), then frames
+    out at the source rate, decoded by a grabber thread (not the caller's); a busy loop
+    gets the newest frame and the rest are counted."""
     import threading
 
     from gesture_teleop.daemon.feeds import GrabbedPacedFeed
 
-    threads: set[str] = set()
+    threads: list[str] = []
 
     class ThreadNoting(CountingSource):
         def read(self):
-            threads.add(threading.current_thread().name)
+            threads.append(threading.current_thread().name)
             return super().read()
 
     source = ThreadNoting(trace_file(tmp_path, 1.0))
@@ -120,6 +121,7 @@ def test_grabbed_paced_feed_decodes_on_its_own_thread_and_keeps_the_rate(tmp_pat
                 got.append(frame)
         assert [f.index for f in got] == list(range(late.index, 30))
         assert 0.9 <= time.monotonic() - begin <= 1.6  # 30 frames at 30 fps, not faster
-        assert threads == {"paced-grabber"}
+        assert threads[0] == threading.current_thread().name
+        assert set(threads[1:]) == {"paced-grabber"}
     finally:
         feed.close()
