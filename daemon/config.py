@@ -160,13 +160,18 @@ class PerceptionConfig:
     hand_model: str = ""  # empty: the model cache (fetched when missing)
     pose_model: str = ""
     models_dir: str = ""
-    model_variant: str = "full"  # full | lite (the cached hand landmarker)
+    # full | lite (the cached hand landmarker) | auto (time both on the first frames and
+    # keep full if it fits the frame rate, else lite: daemon/perception/auto_variant.py)
+    model_variant: str = "full"
     fetch_models: bool = True  # fetch missing models from PyPI (see `gesture-daemon models`)
     mirror: bool = False  # the delivered image is already mirrored (a selfie driver)
     num_hands: int = 2
-    # parallel: one landmarker per hand, all run concurrently on the whole frame
-    # (daemon/perception/parallel_hands.py); single: MediaPipe's two-hand landmarker
+    # parallel: one landmarker per hand, all run concurrently on the whole frame; single:
+    # the same one after the other on one thread (daemon/perception/parallel_hands.py)
     hand_tracker: str = "parallel"
+    # while a hand is tracked and another is missing, look for it on every k-th frame
+    # (palm detection costs as much as tracking a hand); a new hand waits <= k-1 frames
+    palm_search_every: int = 2
     min_detection_confidence: float = 0.5
     min_presence_confidence: float = 0.5
     min_tracking_confidence: float = 0.5
@@ -177,11 +182,18 @@ class PerceptionConfig:
     filter_d_cutoff: float = 1.0
 
     def __post_init__(self) -> None:
-        variants = ("full", "lite")
+        variants = ("full", "lite", "auto")
         _require(self.model_variant in variants, "perception.model_variant", f"one of {variants}")
+        _require(
+            not (self.model_variant == "auto" and self.hand_model),
+            "perception.model_variant",
+            "auto picks between the cached full and lite models; not with hand_model",
+        )
         _require(self.num_hands in (1, 2), "perception.num_hands", "must be 1 or 2")
         trackers = ("parallel", "single")
         _require(self.hand_tracker in trackers, "perception.hand_tracker", f"one of {trackers}")
+        every = self.palm_search_every
+        _require(1 <= every <= 30, "perception.palm_search_every", "must be in 1..30 frames")
         for name in ("min_detection_confidence", "min_presence_confidence"):
             value = getattr(self, name)
             _require(0.0 <= value <= 1.0, f"perception.{name}", "must be in [0, 1]")

@@ -23,6 +23,7 @@ from typing import Any
 
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, report
 from gesture_teleop.common.notify import Notifier
+from gesture_teleop.daemon import native_log
 from gesture_teleop.daemon.config import (
     MAX_FRAME_TIMEOUT_S,
     ConfigError,
@@ -33,6 +34,7 @@ from gesture_teleop.daemon.config import (
 from gesture_teleop.daemon.feeds import (
     FastFeed,
     Feed,
+    GrabbedPacedFeed,
     LiveFeed,
     LoopingSource,
     PacedFeed,
@@ -114,7 +116,10 @@ def build_feed(config: DaemonConfig) -> Feed:
     retryable = (sources.CorruptFrame,)
     if config.loop.as_fast_as_possible:
         return FastFeed(source, retryable)
-    return PacedFeed(source, retryable, speed=config.source.replay_speed)
+    speed = config.source.replay_speed
+    if getattr(source, "kind", "frames") == "frames":  # images to decode: as a camera does
+        return GrabbedPacedFeed(source, retryable, speed=speed)
+    return PacedFeed(source, retryable, speed=speed)  # a trace: nothing to decode
 
 
 class StartupError(RuntimeError):
@@ -180,6 +185,8 @@ def run_service(
     except ConfigError as exc:
         return report(exc)
     setup_logging(config.service.log_level, environ)
+    # before any model or camera: native libraries' output to our log (daemon/native_log.py)
+    native_log.configure(verbose=config.service.log_level == "debug")
     signal_flags = SignalFlags().install()  # early: a SIGTERM during start-up still stops cleanly
     fatal: FatalSignal | None = None
     try:
@@ -206,7 +213,9 @@ def effective_frame_timeout(configured: float, fps: float) -> float:
     return min(max(configured, 2.5 / fps), MAX_FRAME_TIMEOUT_S)
 
 
-def build_perception_checked(config: DaemonConfig, policy: TeleopPolicy, feed: Feed) -> Any:
+def build_perception_checked(
+    config: DaemonConfig, policy: TeleopPolicy, feed: Feed, frame_budget_s: float
+) -> Any:
     """The perception stage; a model that will not load is a ConfigError naming the key
     when the user gave its path, a StartupError (the cache) otherwise."""
     from gesture_teleop.daemon.perception.models import ModelError
@@ -219,6 +228,7 @@ def build_perception_checked(config: DaemonConfig, policy: TeleopPolicy, feed: F
             config,
             needs_pose=policy.needs_pose,
             needs_trackers=getattr(feed, "kind", "frames") == "frames",
+            frame_budget_s=frame_budget_s,
         )
     except ModelError as exc:
         raise StartupError(str(exc)) from None
@@ -283,9 +293,9 @@ def _run(
     notifier = Notifier(environ)
     closers: list[Callable[[], None]] = [feed.close]
     try:
-        perceive = build_perception_checked(config, policy, feed)
-        closers.append(perceive.close)
         fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
+        perceive = build_perception_checked(config, policy, feed, frame_budget_s=1.0 / fps)
+        closers.append(perceive.close)
         frame_timeout = effective_frame_timeout(config.loop.frame_timeout_s, fps)
         settings = dataclasses.replace(config.loop, frame_timeout_s=frame_timeout)
         preview = None
@@ -346,11 +356,12 @@ def _run(
             emergency_stop(publisher, policy, config.loop.stop_repeats, notifier)
             raise
         log.info(
-            "running: source=%s profile=%s transport=%s rate=%.0f Hz",
+            "running: source=%s profile=%s transport=%s rate=%.0f Hz model=%s",
             config.source.spec,
             config.policy.profile,
             config.transport.name,
             settings.command_rate_hz,
+            getattr(perceive, "model_variant", "none"),
         )
         return loop.run()
     finally:

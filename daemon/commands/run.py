@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="TOML config (default: /etc/...)")
     before = {action.dest for action in parser._actions}
     add_transport_arguments(parser)
-    add_model_arguments(parser)
+    add_model_arguments(parser, auto=True)
     shared = [a.dest for a in parser._actions if a.dest not in before and a.dest != "help"]
     parser.set_defaults(**dict.fromkeys(shared))  # "not given": the config decides
 
@@ -101,7 +101,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--hand-tracker",
         choices=("parallel", "single"),
         help="parallel: one landmarker per hand, run concurrently (default); "
-        "single: MediaPipe's own two-hand landmarker",
+        "single: the same one after the other on one thread (single-core boards)",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
     group.add_argument(
@@ -128,7 +128,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write an MCAP session log: landmarks, gestures, modes, commands, camera "
         "(docs/RECORDING.md; needs the `record` extra)",
     )
-    group.add_argument("--log-level", choices=("debug", "info", "warning", "error"))
+    group.add_argument(
+        "--log-level",
+        choices=("debug", "info", "warning", "error"),
+        help="info by default; debug also shows what MediaPipe, LiteRT and FFmpeg print",
+    )
+    group.add_argument(
+        "-v",
+        "--verbose",
+        dest="log_level",
+        action="store_const",
+        const="debug",
+        help="the same as --log-level debug",
+    )
     group.add_argument(
         "--check-config",
         action="store_true",

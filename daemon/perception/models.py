@@ -198,6 +198,9 @@ def sha256_file(path: Path) -> str:
 
 def has_normalization_metadata(model: bytes) -> bool:
     """True if the tflite model carries NormalizationOptions on its first input tensor."""
+    from gesture_teleop.daemon.perception import mediapipe_import
+
+    mediapipe_import.install()
     from mediapipe.tasks.metadata import metadata_schema_py_generated as meta_fb
     from mediapipe.tasks.metadata import schema_py_generated as tflite_fb
 
@@ -228,6 +231,9 @@ def add_normalization_metadata(model: bytes, mean: float, std: float, name: str)
     passed here (checked)."""
     import flatbuffers
     import numpy as np
+    from gesture_teleop.daemon.perception import mediapipe_import
+
+    mediapipe_import.install()
     from mediapipe.tasks.metadata import metadata_schema_py_generated as meta_fb
     from mediapipe.tasks.metadata import schema_py_generated as tflite_fb
 
@@ -575,8 +581,9 @@ def _missing_message(models_dir: Path, reason: str) -> str:
 # --------------------------------------------------------------------------- CLI helpers
 
 
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """The model flags shared by `run`, `record` and `classify`."""
+def add_model_arguments(parser: argparse.ArgumentParser, *, auto: bool = False) -> None:
+    """The model flags shared by `run`, `record` and `classify`; ``auto``: the variant may
+    be ``auto`` (`run`: time both on the first frames, daemon/perception/auto_variant.py)."""
     group = parser.add_argument_group("models")
     group.add_argument(
         "--models-dir",
@@ -586,9 +593,10 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--model-variant",
-        choices=VARIANTS,
+        choices=(*VARIANTS, "auto") if auto else VARIANTS,
         default="full",
-        help="hand landmarker from the cache: full (accurate) or lite (faster)",
+        help="hand landmarker from the cache: full (accurate) or lite (faster)"
+        + ("; auto: time both on the first frames, full if it fits the frame rate" if auto else ""),
     )
     group.add_argument(
         "--hand-model",
