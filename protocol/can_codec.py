@@ -5,24 +5,48 @@ Every frame is a classic 8-byte frame laid out by the DBC: byte 0 `Crc`
 bits 8..11 `Counter` (seq mod 16). The first frame of each message also carries
 `Valid` and `Stamp` (ms mod 65536). Messages wider than one frame are sent as a
 set of frames (e.g. ARM_TARGET_0..3) that share one counter; `CanReceiver`
-applies a set only when all of its frames arrived, in order, with that counter.
+completes a set only when all of its frames arrived, in order, with that counter.
 
-`CanCodec.encode(msg)` -> [(frame id, 8 bytes)]; `CanReceiver.feed(id, data)`
--> the completed message or None, raising a `RejectedMessage` for anything refused.
+Protocol version 2 authenticates cycles, not frames (SecOC style; docs/PROTOCOL.md): a
+sender sends a cycle's frames and then one authenticator frame (DAEMON_AUTH or
+ROBOT_AUTH) carrying its 16-bit session, the low 4 bits of the robot nonce it echoes, a
+cycle counter, the number of frames covered and a 28-bit truncated HMAC-SHA256 over all
+of them (`encode_cycle`). `CycleReceiver` applies nothing before that frame verified.
+
+`CanCodec.encode(msg)` -> [(frame id, 8 bytes)]; `CycleReceiver.feed(id, data)` ->
+`Received` (messages with their `Origin`), raising a `RejectedMessage` for anything refused.
 """
 
 from __future__ import annotations
 
+import secrets
 import time
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from enum import IntEnum
 from functools import cache
 from pathlib import Path
 
 import cantools
+from gesture_teleop.protocol.authority import (
+    NONCE_NIBBLES,
+    UNAUTHENTICATED,
+    Mac,
+    Origin,
+    UsedCycles,
+    stops_the_robot,
+)
 from gesture_teleop.protocol.crc import crc8h2f_profile2
-from gesture_teleop.protocol.errors import BadCrc, Malformed, OutOfRange, StaleCounter, UnknownType
-from gesture_teleop.protocol.freshness import COUNTER_MODULUS, STAMP_MODULUS, E2EReceiver
+from gesture_teleop.protocol.errors import (
+    BadCrc,
+    BadMac,
+    Malformed,
+    OutOfRange,
+    StaleCounter,
+    UnknownType,
+)
+from gesture_teleop.protocol.freshness import COUNTER_MODULUS, E2EReceiver
 from gesture_teleop.protocol.messages import (
     MAX_HAND_CHANNELS,
     ArmMode,
@@ -35,7 +59,9 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
     Heartbeat,
+    LinkStatus,
     Message,
+    ModelVariant,
     ModeState,
     ProfileId,
     RejectCounters,
@@ -48,6 +74,7 @@ from gesture_teleop.protocol.validation import check_message
 DBC_PATH = Path(__file__).resolve().with_name("teleop.dbc")
 FRAME_LENGTH = 8
 SEQ_MODULUS = 2**32
+STAMP_MODULUS = 2**16  # CAN stamps: milliseconds mod 65536, for latency only
 STAMP_REFERENCE_LEAD_MS = 1000  # sender clocks may run up to 1 s ahead of the receiver's
 
 Signals = dict[str, float]
@@ -60,7 +87,7 @@ FRAME_NAMES: dict[type, tuple[str, ...]] = {
     Gripper: ("GRIPPER",),
     HandJoints: ("HAND_JOINTS_0", "HAND_JOINTS_1", "HAND_JOINTS_2"),
     ModeState: ("MODE_STATE",),
-    RobotState: tuple(f"ROBOT_STATE_{i}" for i in range(10)),
+    RobotState: tuple(f"ROBOT_STATE_{i}" for i in range(12)),
     Heartbeat: ("HEARTBEAT_0", "HEARTBEAT_1", "HEARTBEAT_2"),
 }
 HAND_SIGNALS = ("Thumb", "Index", "Middle", "Ring", "Little", "WristPitch", "WristYaw")
@@ -70,6 +97,9 @@ REJECT_SIGNALS = {
     "wrong_type": "RejWrongType",
     "malformed": "RejMalformed",
     "out_of_range": "RejOutOfRange",
+    "bad_mac": "RejBadMac",
+    "not_holder": "RejNotHolder",
+    "awaiting_zero": "RejAwaitingZero",
 }
 
 
@@ -143,6 +173,8 @@ def _enc_robot_state(m: RobotState) -> list[Signals]:
             "Watchdog": int(m.watchdog),
             "NJoints": m.n_joints,
             "GripperOpening": m.gripper_opening,
+            "AwaitingZero": int(m.awaiting_zero),
+            "Keyed": int(m.keyed),
         },
         {"BaseX": m.base_x, "BaseY": m.base_y},
         {"BaseYaw": m.base_yaw, "BaseV": m.base_v, "BaseOmega": m.base_omega},
@@ -159,6 +191,12 @@ def _enc_robot_state(m: RobotState) -> list[Signals]:
         {
             "RejMalformed": _saturate(r.malformed, 16),
             "RejOutOfRange": _saturate(r.out_of_range, 16),
+            "RejBadMac": _saturate(r.bad_mac, 16),
+        },
+        {"Nonce": m.nonce, "LeaseHolder": m.lease_holder},
+        {
+            "RejNotHolder": _saturate(r.not_holder, 16),
+            "RejAwaitingZero": _saturate(r.awaiting_zero, 16),
         },
     ]
 
@@ -172,6 +210,9 @@ def _enc_heartbeat(m: Heartbeat) -> list[Signals]:
             "Mode": int(m.mode),
             "HandsTracked": m.hands_tracked,
             "Fps": m.fps,
+            "Link": int(m.link),
+            "ModelVariant": int(m.model_variant),
+            "Keyed": int(m.keyed),
         },
         {
             "LatencyMs": m.latency_ms,
@@ -280,6 +321,10 @@ def _dec_robot_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
         ik_clamped=bool(s["IkClamped"]),
         task_success=bool(s["TaskSuccess"]),
         rejected=RejectCounters(**{k: int(s[v]) for k, v in REJECT_SIGNALS.items()}),
+        nonce=int(s["Nonce"]),
+        lease_holder=int(s["LeaseHolder"]),
+        awaiting_zero=bool(s["AwaitingZero"]),
+        keyed=bool(s["Keyed"]),
         valid=valid,
         seq=seq,
         stamp_us=stamp_us,
@@ -301,6 +346,9 @@ def _dec_heartbeat(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -
         camera_ok=bool(a["CameraOk"]),
         dropped_frames=int(c["DroppedFrames"]),
         errors=int(c["Errors"]),
+        link=_enum(LinkStatus, a["Link"]),
+        keyed=bool(a["Keyed"]),
+        model_variant=_enum(ModelVariant, a["ModelVariant"]),
         valid=valid,
         seq=seq,
         stamp_us=stamp_us,
@@ -530,32 +578,44 @@ def full_stamp_us(stamp_ms16: int, now_us: int | None = None) -> int:
     return max(0, (reference - (reference - stamp_ms16) % STAMP_MODULUS) * 1000)
 
 
+@dataclass(slots=True)
+class Completed:
+    """A frame set that arrived whole and in sequence, not yet authenticated."""
+
+    msg_type: type
+    signals: list[Signals]
+    counter: int
+    stamp: int  # the set's 16-bit ms stamp
+    frames: list[tuple[int, bytes]]
+    now_us: int | None
+
+
 class _Stream:
-    __slots__ = ("e2e", "pending", "pending_counter", "pending_stamp", "seq")
+    __slots__ = ("e2e", "pending", "pending_counter", "pending_frames", "pending_stamp", "seq")
 
     def __init__(self) -> None:
         self.e2e = E2EReceiver()
         self.pending: list[Signals] = []
+        self.pending_frames: list[tuple[int, bytes]] = []
         self.pending_counter = -1
         self.pending_stamp = 0
-        self.seq = -1  # unwrapped seq of the last applied message
+        self.seq = -1  # unwrapped seq of the last committed message
 
 
 class CanReceiver:
-    """Receive side: per message type E2E state and frame-set reassembly.
+    """Receive side, per message type: E2E counter check and frame-set reassembly.
 
-    `feed` returns the message once its last frame arrived, None while a set is
-    incomplete, and raises a RejectedMessage for a refused frame. The returned
-    seq is unwrapped from the 4-bit counter (it grows by the counter delta).
+    `feed` returns a `Completed` set once its last frame arrived (None while a set is
+    incomplete) and raises a RejectedMessage for a refused frame. Nothing is applied yet:
+    `commit(completed)` (called when the cycle's authenticator verified) advances the E2E
+    state and returns the message; its seq is unwrapped from the 4-bit counter.
     """
 
     def __init__(self, codec: CanCodec | None = None) -> None:
         self.codec = codec or CanCodec()
         self._streams: dict[type, _Stream] = {}
 
-    def feed(
-        self, frame_id: int, data: bytes, now_ms: float | None = None, now_us: int | None = None
-    ) -> Message | None:
+    def feed(self, frame_id: int, data: bytes, now_us: int | None = None) -> Completed | None:
         spec = self.codec.by_id.get(frame_id)
         if spec is None:
             raise UnknownType(f"unknown CAN id {frame_id:#x}")
@@ -563,16 +623,14 @@ class CanReceiver:
         stream = self._streams.get(msg_type)
         if stream is None:
             stream = self._streams[msg_type] = _Stream()
-        now_ms = time.monotonic() * 1000.0 if now_ms is None else now_ms
         if spec.index == 0:
             spec, signals = self.codec.decode_frame(frame_id, data)
             counter = int(signals["Counter"])
-            stamp = int(signals["Stamp"])
-            wall_ms = (time.time_ns() // 1000 if now_us is None else now_us) // 1000
-            stream.e2e.check(counter, stamp, now_ms, wall_ms)
+            stream.e2e.check(counter)
             stream.pending = [signals]
+            stream.pending_frames = [(frame_id, bytes(data))]
             stream.pending_counter = counter
-            stream.pending_stamp = stamp
+            stream.pending_stamp = int(signals["Stamp"])
         else:
             if len(data) != FRAME_LENGTH:
                 raise Malformed(f"{spec.name}: {len(data)} bytes, not {FRAME_LENGTH}")
@@ -581,17 +639,244 @@ class CanReceiver:
                 raise StaleCounter(f"{spec.name}: counter {counter} does not continue a set")
             spec, signals = self.codec.decode_frame(frame_id, data, stream.pending_stamp)
             stream.pending.append(signals)
-        n_frames = len(self.codec.frames[msg_type])
-        if len(stream.pending) < n_frames:
+            stream.pending_frames.append((frame_id, bytes(data)))
+        if len(stream.pending) < spec.n_frames:
             return None
-        frames, stream.pending, stream.pending_counter = stream.pending, [], -1
-        if stream.seq < 0:
-            seq = counter
-        else:
-            seq = (stream.seq + (counter - stream.e2e.counter) % COUNTER_MODULUS) % SEQ_MODULUS
-        msg = self.codec.assemble(
-            msg_type, frames, seq, full_stamp_us(stream.pending_stamp, now_us)
+        done = Completed(
+            msg_type, stream.pending, counter, stream.pending_stamp, stream.pending_frames, now_us
         )
-        stream.e2e.commit(counter, stream.pending_stamp, now_ms)
+        stream.pending, stream.pending_frames, stream.pending_counter = [], [], -1
+        return done
+
+    def peek(self, done: Completed) -> Message:
+        """The message of a completed set, without committing it (seq = the counter)."""
+        stamp_us = full_stamp_us(done.stamp, done.now_us)
+        return self.codec.assemble(done.msg_type, done.signals, done.counter, stamp_us)
+
+    def commit(self, done: Completed) -> Message:
+        stream = self._streams[done.msg_type]
+        if stream.seq < 0:
+            seq = done.counter
+        else:
+            delta = (done.counter - stream.e2e.counter) % COUNTER_MODULUS
+            seq = (stream.seq + delta) % SEQ_MODULUS
+        stream.e2e.commit(done.counter)
         stream.seq = seq
-        return msg
+        stamp_us = full_stamp_us(done.stamp, done.now_us)
+        return self.codec.assemble(done.msg_type, done.signals, seq, stamp_us)
+
+
+# --- authenticated cycles ------------------------------------------------------------------
+
+NONCE_FRAME = FRAME_NAMES[RobotState].index("ROBOT_STATE_10")
+AUTH_FRAME_NAMES = {"daemon": "DAEMON_AUTH", "robot": "ROBOT_AUTH"}
+MAX_CYCLE_FRAMES = 15  # NFrames is 4 bits
+PENDING_FRAMES_KEPT = 48  # completed sets waiting for their authenticator, in frames
+
+
+def new_can_session() -> int:
+    """A random, non-zero 16-bit session id: one per sender run (the authenticator's)."""
+    return secrets.randbits(16) or 1
+
+
+@dataclass(frozen=True, slots=True)
+class AuthFields:
+    frame_id: int
+    counter: int
+    nonce_idx: int
+    session: int
+    n_frames: int
+    tag: int
+
+
+class AuthSpec:
+    """One authenticator frame of the DBC (DAEMON_AUTH or ROBOT_AUTH): packing and its CRC.
+
+    Layout (Intel): Crc 0..7, Counter 8..11, NonceIdx 12..15, Session 16..31,
+    NFrames 32..35, Mac 36..63 (checked against cantools in the tests)."""
+
+    __slots__ = ("data_id", "frame_id", "name")
+
+    def __init__(self, db_message) -> None:
+        self.frame_id: int = db_message.frame_id
+        self.name: str = db_message.name
+        self.data_id: int = db_message.dbc.attributes["E2EDataId"].value
+
+    def encode(self, counter: int, nonce_idx: int, session: int, n_frames: int, tag: int):
+        value = counter << 8 | nonce_idx << 12 | session << 16 | n_frames << 32 | tag << 36
+        data = bytearray(value.to_bytes(FRAME_LENGTH, "little"))
+        data[0] = crc8h2f_profile2(data, self.data_id)
+        return bytes(data)
+
+    def decode(self, data: bytes) -> AuthFields:
+        if len(data) != FRAME_LENGTH:
+            raise Malformed(f"{self.name}: {len(data)} bytes, not {FRAME_LENGTH}")
+        if crc8h2f_profile2(data, self.data_id) != data[0]:
+            raise BadCrc(f"{self.name}: CRC mismatch")
+        value = int.from_bytes(data, "little")
+        return AuthFields(
+            self.frame_id,
+            value >> 8 & 0xF,
+            value >> 12 & 0xF,
+            value >> 16 & 0xFFFF,
+            value >> 32 & 0xF,
+            value >> 36,
+        )
+
+
+def auth_specs(codec: CanCodec) -> dict[str, AuthSpec]:
+    return {
+        role: AuthSpec(codec.database.get_message_by_name(name))
+        for role, name in AUTH_FRAME_NAMES.items()
+    }
+
+
+def encode_cycle(
+    codec: CanCodec,
+    msgs: Sequence[Message],
+    *,
+    mac: Mac,
+    session: int,
+    nonce: int,
+    counter: int,
+    auth: AuthSpec,
+) -> list[tuple[int, bytes]]:
+    """The frames of `msgs` in send order, then the authenticator frame that covers them."""
+    frames: list[tuple[int, bytes]] = []
+    for msg in msgs:
+        frames.extend(codec.encode(msg))
+    if not 0 < len(frames) <= MAX_CYCLE_FRAMES:
+        raise ValueError(f"a CAN cycle covers 1..{MAX_CYCLE_FRAMES} frames, not {len(frames)}")
+    tag = mac.can(session, nonce, counter, frames)
+    frames.append((auth.frame_id, auth.encode(counter, nonce & 0xF, session, len(frames), tag)))
+    return frames
+
+
+@dataclass(slots=True)
+class Received:
+    """What one frame produced: messages to hand to the gate (with where they came from)
+    and how many waiting messages were dropped unauthenticated (counted as bad_mac)."""
+
+    messages: list[tuple[Message, Origin]]
+    dropped: int = 0
+
+
+NOTHING = Received([])
+
+
+class CycleReceiver:
+    """Receive side of the CAN encoding with authenticator frames (used by CanTransport).
+
+    Data frames go through `CanReceiver` (CRC, ranges, E2E counter, sets). Completed sets
+    wait until an authenticator frame arrives; it names the session, the nonce (by its
+    low 4 bits: the robot's nonces, or the nonce a RobotState in the cycle carries) and
+    how many of the frames just before it it covers. If its MAC verifies and its cycle
+    counter was not used before with that (session, nonce), the covered sets are
+    committed and returned; older waiting sets are dropped and counted. Nothing is applied
+    without a verified authenticator, except an e-stop engage when `early_stop` (the
+    robot: anyone may stop it), which is returned at once as unauthenticated.
+    """
+
+    def __init__(
+        self,
+        codec: CanCodec,
+        mac: Mac,
+        nonces: Callable[[], Iterable[int]] = tuple,
+        *,
+        early_stop: bool = False,
+    ) -> None:
+        self.codec = codec
+        self.mac = mac
+        self.sets = CanReceiver(codec)
+        self.auth_by_id = {spec.frame_id: spec for spec in auth_specs(codec).values()}
+        self._nonces = nonces
+        self._heard: deque[int] = deque(maxlen=NONCE_NIBBLES)  # nonces seen in RobotState
+        self._pending: deque[Completed] = deque()
+        self._pending_frames = 0
+        self._used = UsedCycles()
+        self.early_stop = early_stop
+
+    def feed(self, frame_id: int, data: bytes, now_us: int | None = None) -> Received:
+        auth = self.auth_by_id.get(frame_id)
+        if auth is not None:
+            return self._authenticate(auth.decode(data))
+        done = self.sets.feed(frame_id, data, now_us)
+        if done is None:
+            return NOTHING
+        dropped = self._queue(done)
+        if self.early_stop and done.msg_type is EStop:
+            msg = self.sets.peek(done)
+            if stops_the_robot(msg):
+                return Received([(msg, UNAUTHENTICATED)], dropped)
+        return Received([], dropped) if dropped else NOTHING
+
+    def _queue(self, done: Completed) -> int:
+        self._pending.append(done)
+        self._pending_frames += len(done.frames)
+        dropped = 0
+        while self._pending_frames > PENDING_FRAMES_KEPT:
+            old = self._pending.popleft()
+            self._pending_frames -= len(old.frames)
+            dropped += 1
+        return dropped
+
+    def _covered(self, n_frames: int) -> list[Completed] | None:
+        covered: list[Completed] = []
+        count = 0
+        for done in reversed(self._pending):
+            if count >= n_frames:
+                break
+            covered.append(done)
+            count += len(done.frames)
+        if count != n_frames:
+            return None
+        covered.reverse()
+        return covered
+
+    def _candidates(self, nonce_idx: int, covered: Sequence[Completed]) -> list[int]:
+        found: list[int] = []
+        for done in covered:
+            if done.msg_type is RobotState:
+                found.append(int(done.signals[NONCE_FRAME]["Nonce"]))
+        found.extend(self._nonces())
+        found.extend(self._heard)
+        found.append(0)
+        seen: set[int] = set()
+        out = []
+        for nonce in found:
+            if (nonce & 0xF) == nonce_idx and nonce not in seen:
+                seen.add(nonce)
+                out.append(nonce)
+        return out
+
+    def _authenticate(self, auth: AuthFields) -> Received:
+        covered = self._covered(auth.n_frames) if auth.n_frames else None
+        if covered is None:
+            raise BadMac(f"authenticator covers {auth.n_frames} frames that did not arrive")
+        frames = [frame for done in covered for frame in done.frames]
+        nonce = next(
+            (
+                n
+                for n in self._candidates(auth.nonce_idx, covered)
+                if self.mac.can(auth.session, n, auth.counter, frames) == auth.tag
+            ),
+            None,
+        )
+        if nonce is None:
+            raise BadMac(f"cycle of session {auth.session:#06x}: MAC does not verify")
+        if nonce:  # a cycle without a nonce (no robot heard) relies on the E2E counters
+            self._used.take(auth.session, nonce, auth.counter)
+        dropped = 0
+        while self._pending and self._pending[0] is not covered[0]:
+            self._pending_frames -= len(self._pending.popleft().frames)
+            dropped += 1
+        for _ in covered:
+            self._pending_frames -= len(self._pending.popleft().frames)
+        origin = Origin(session=auth.session, nonce=nonce, authentic=True)
+        out = []
+        for done in covered:
+            msg = self.sets.commit(done)
+            if isinstance(msg, RobotState) and msg.nonce and msg.nonce not in self._heard:
+                self._heard.append(msg.nonce)
+            out.append((msg, origin))
+        return Received(out, dropped)

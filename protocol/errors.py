@@ -8,7 +8,7 @@ Publishers raise them too (a NaN or out-of-range command is a sender bug).
 
 from __future__ import annotations
 
-from gesture_teleop.protocol.messages import RejectCounters
+from gesture_teleop.protocol.messages import REJECT_FIELDS, RejectCounters
 
 
 class RejectedMessage(ValueError):
@@ -45,26 +45,35 @@ class OutOfRange(RejectedMessage):
     counter = "out_of_range"
 
 
+class BadMac(RejectedMessage):
+    """No MAC, a wrong MAC, or a nonce that is not one of the robot's current ones."""
+
+    counter = "bad_mac"
+
+
+class NotHolder(RejectedMessage):
+    """A command from a session that does not hold the control lease."""
+
+    counter = "not_holder"
+
+
+class AwaitingZero(RejectedMessage):
+    """Motion refused: the robot waits for a zero/hold command from the lease holder."""
+
+    counter = "awaiting_zero"
+
+
 class RejectTally:
     """Mutable counts of rejections by reason; `snapshot()` gives a RejectCounters."""
 
-    __slots__ = ("bad_crc", "malformed", "out_of_range", "stale_counter", "wrong_type")
+    __slots__ = REJECT_FIELDS
 
     def __init__(self) -> None:
-        self.bad_crc = 0
-        self.stale_counter = 0
-        self.wrong_type = 0
-        self.malformed = 0
-        self.out_of_range = 0
+        for name in REJECT_FIELDS:
+            setattr(self, name, 0)
 
     def count(self, error: RejectedMessage) -> None:
         setattr(self, error.counter, getattr(self, error.counter) + 1)
 
     def snapshot(self) -> RejectCounters:
-        return RejectCounters(
-            bad_crc=self.bad_crc,
-            stale_counter=self.stale_counter,
-            wrong_type=self.wrong_type,
-            malformed=self.malformed,
-            out_of_range=self.out_of_range,
-        )
+        return RejectCounters(**{name: getattr(self, name) for name in REJECT_FIELDS})

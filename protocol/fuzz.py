@@ -3,7 +3,9 @@
 `lcm_cases` / `can_cases` turn a recording of good traffic into a stream of bad
 cases, each tagged with the RejectCounters field it must land in (None for pure
 random bytes on CAN, which a CRC-8 lets through with probability 1/256 before
-the range and freshness checks). Used by the test suite, bench/fuzz_protocol.py
+the range and freshness checks). A replayed CAN data frame whose 4-bit counter
+happens to look in sequence is not counted at once: it waits, never applied, for an
+authenticator that never covers it. Used by the test suite, bench/fuzz_protocol.py
 and the HIL flood process.
 """
 
@@ -15,26 +17,48 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 
-from gesture_teleop.protocol.can_codec import CanCodec
+from gesture_teleop.protocol.authority import CycleCounters, Mac
+from gesture_teleop.protocol.can_codec import CanCodec, auth_specs, encode_cycle
 from gesture_teleop.protocol.crc import crc8h2f_profile2
-from gesture_teleop.protocol.lcm_codec import BINDINGS, FINGERPRINT_SIZE
+from gesture_teleop.protocol.lcm_codec import (
+    BINDINGS,
+    FINGERPRINT_SIZE,
+    MAC_OFFSET,
+    PAYLOAD_OFFSET,
+)
+from gesture_teleop.protocol.messages import REJECT_FIELDS
 
 LcmCase = tuple[str, str, bytes, str | None]  # (category, channel, data, expected counter)
-CanCase = tuple[str, int, bytes, str | None]  # (category, frame id, data, expected counter)
+# (category, frame id, data, expected counter or counters)
+CanCase = tuple[str, int, bytes, str | tuple[str, ...] | None]
 
-# header: fingerprint(8) session(8) seq(8) stamp_us(8) valid(1); the payload starts at 33
-LCM_PAYLOAD_OFFSET = FINGERPRINT_SIZE + 25
+# header: fingerprint, session, seq, stamp_us, valid, nonce, mac[16]; then the payload
+LCM_PAYLOAD_OFFSET = PAYLOAD_OFFSET
 FINGERPRINTS = [b.fingerprint for b in BINDINGS.values()]
 
 
 def lcm_cases(rng: random.Random, recorded: Sequence[tuple[str, bytes]]) -> Iterator[LcmCase]:
     """Endless bad LCM input derived from `recorded` (already delivered) messages."""
-    categories = ("replay", "truncated", "oversized", "fingerprint", "random", "nan", "range")
+    categories = (
+        "replay",
+        "truncated",
+        "oversized",
+        "fingerprint",
+        "random",
+        "nan",
+        "range",
+        "mac",
+    )
     while True:
         channel, good = rng.choice(recorded)
         kind = rng.choice(categories)
         if kind == "replay":
             yield kind, channel, good, "stale_counter"
+        elif kind == "mac":  # one bit of the MAC (or the echoed nonce) flipped
+            data = bytearray(good)
+            bit = rng.randrange((MAC_OFFSET - 4) * 8, PAYLOAD_OFFSET * 8)
+            data[bit // 8] ^= 1 << (bit % 8)
+            yield kind, channel, bytes(data), "bad_mac"
         elif kind == "truncated":
             yield kind, channel, good[: rng.randrange(len(good))], "malformed"
         elif kind == "oversized":
@@ -82,12 +106,33 @@ def can_cases(
     """Endless bad CAN input derived from `recorded` (already delivered) frames."""
     codec = codec or CanCodec()
     known_ids = sorted(codec.by_id)
-    categories = ("replay", "bitflip", "short", "long", "unknown_id", "wrong_id", "range", "random")
+    auth_ids = {spec.frame_id: spec for spec in auth_specs(codec).values()}
+    categories = (
+        "replay",
+        "bitflip",
+        "short",
+        "long",
+        "unknown_id",
+        "wrong_id",
+        "range",
+        "random",
+        "mac",
+    )
     while True:
         frame_id, good = rng.choice(recorded)
         kind = rng.choice(categories)
         if kind == "replay":
-            yield kind, frame_id, good, "stale_counter"
+            # an authenticator is never valid twice; an old data frame is refused by its
+            # E2E counter, or (a counter that happens to look in sequence) held unapplied
+            yield kind, frame_id, good, "bad_mac" if frame_id in auth_ids else "stale_counter"
+        elif kind == "mac":  # an authenticator with one MAC bit flipped and a good CRC
+            if frame_id not in auth_ids:
+                continue
+            data = bytearray(good)
+            bit = rng.randrange(36, 64)
+            data[bit // 8] ^= 1 << (bit % 8)
+            data[0] = crc8h2f_profile2(data, auth_ids[frame_id].data_id)
+            yield kind, frame_id, bytes(data), "bad_mac"
         elif kind == "bitflip":  # CRC-8 catches every error of up to 3 bits in 8 bytes
             data = bytearray(good)
             for bit in rng.sample(range(8, 64), rng.randint(1, 3)):
@@ -98,7 +143,8 @@ def can_cases(
         elif kind == "long":  # more than 8 bytes: CAN FD sized
             yield kind, frame_id, good + rng.randbytes(rng.choice((4, 8, 16, 56))), "malformed"
         elif kind == "unknown_id":
-            other = rng.choice([i for i in range(0x800) if i not in codec.by_id][:512])
+            unused = [i for i in range(0x800) if i not in codec.by_id and i not in auth_ids]
+            other = rng.choice(unused[:512])
             yield kind, other, good, "wrong_type"
         elif kind == "wrong_id":  # a valid frame under another id: its data id breaks the CRC
             other = rng.choice([i for i in known_ids if i != frame_id])
@@ -110,6 +156,8 @@ def can_cases(
             )
             yield kind, other, bytes(data), _unless_orphan(codec, other, "bad_crc")
         elif kind == "range":
+            if frame_id in auth_ids:
+                continue
             forged = _forge_out_of_range(rng, codec, frame_id, good)
             if forged is not None:
                 yield kind, frame_id, forged, _unless_orphan(codec, frame_id, "out_of_range")
@@ -117,9 +165,11 @@ def can_cases(
             yield kind, rng.choice(known_ids), rng.randbytes(8), None
 
 
-def _unless_orphan(codec: CanCodec, frame_id: int, counter: str) -> str:
-    """Later frames of a set arriving with no set in progress are refused as orphans first."""
-    return "stale_counter" if codec.by_id[frame_id].index else counter
+def _unless_orphan(codec: CanCodec, frame_id: int, counter: str) -> str | tuple[str, ...]:
+    """Later frames of a set arriving with no set in progress are refused as orphans first
+    (with a set in progress, e.g. a held replay, they reach the CRC check)."""
+    spec = codec.by_id.get(frame_id)
+    return ("stale_counter", counter) if spec is not None and spec.index else counter
 
 
 def _forge_out_of_range(rng: random.Random, codec: CanCodec, frame_id: int, good: bytes):
@@ -160,11 +210,7 @@ class FuzzReport:
 
 
 def _rejects_delta(before, after) -> list[str]:
-    return [
-        name
-        for name in ("bad_crc", "stale_counter", "wrong_type", "malformed", "out_of_range")
-        if getattr(after, name) != getattr(before, name)
-    ]
+    return [name for name in REJECT_FIELDS if getattr(after, name) != getattr(before, name)]
 
 
 def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
@@ -231,11 +277,16 @@ def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
         def frame(frame_id: int, data: bytes) -> can.Message:
             return can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
 
+        mac, cycles, auth = Mac(), CycleCounters(), auth_specs(codec)
+
         def send_good() -> None:
             msg = next(good_stream)
-            clock[0] += 1000  # 1 ms apart; stamps stay inside the plausible window
+            clock[0] += 1000  # 1 ms apart
             msg = replace(msg, stamp_us=clock[0])
-            frames = codec.encode(msg)
+            role = "robot" if type(msg).__name__ == "RobotState" else "daemon"
+            frames = encode_cycle(
+                codec, [msg], mac=mac, session=7, nonce=0, counter=cycles.next(0), auth=auth[role]
+            )
             report.good_sent += 1
             accepted = sum(rx.handle_frame(frame(f, d)) for f, d in frames)
             if accepted != 1:
@@ -257,7 +308,12 @@ def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
     return report
 
 
-def _feed(report: FuzzReport, kind: str, expected: str | None, deliver, rx) -> None:
+def _feed(
+    report: FuzzReport, kind: str, expected: str | tuple[str, ...] | None, deliver, rx
+) -> None:
+    # a CAN data frame whose E2E counter happens to look in sequence waits, unapplied, for
+    # an authenticator that never covers it (dropped and counted at the next cycle)
+    expected_held = rx.name == "can" and kind == "replay" and expected == "stale_counter"
     report.cases += 1
     report.by_category[kind] = report.by_category.get(kind, 0) + 1
     before = rx.rejects
@@ -274,6 +330,9 @@ def _feed(report: FuzzReport, kind: str, expected: str | None, deliver, rx) -> N
             report.first_problem = report.first_problem or f"{kind}: accepted"
         else:
             report.by_category["random_accepted"] = report.by_category.get("random_accepted", 0) + 1
-    elif expected is not None and delta != [expected]:
+    elif expected is not None and not (expected_held and not delta):
+        allowed = expected if isinstance(expected, tuple) else (expected,)
+        if len(delta) == 1 and delta[0] in allowed:
+            return
         report.misfiled += 1
         report.first_problem = report.first_problem or f"{kind}: counted {delta}, not {expected}"

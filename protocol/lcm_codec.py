@@ -1,19 +1,24 @@
 """LCM encoding of the semantic messages, through the lcm-gen bindings in lcmtypes/.
 
-`LcmCodec.encode(msg)` validates and returns the LCM bytes (8-byte fingerprint +
-big-endian payload). `LcmCodec.decode(data)` returns `(msg, session)` or raises
-a `RejectedMessage`: wrong fingerprint -> UnknownType, wrong size -> Malformed,
-NaN/inf/out of range -> OutOfRange. Freshness is the receiver's job
-(`freshness.SessionFreshness`).
+`LcmCodec.encode(msg, nonce=..., channel=...)` validates, signs and returns the LCM bytes
+(8-byte fingerprint + big-endian payload; the header carries session, seq, stamp, valid,
+the echoed nonce and a 16-byte MAC, see authority.Mac.lcm). `LcmCodec.unpack(data)`
+returns an `LcmFrame` (message, session, nonce, tag) or raises a `RejectedMessage`: wrong
+fingerprint -> UnknownType, wrong size -> Malformed, NaN/inf/out of range -> OutOfRange.
+`verify(frame, channel)` checks the MAC. Freshness and authority are the receiver's job
+(`freshness.SessionFreshness`, `authority`).
 """
 
 from __future__ import annotations
 
 import secrets
 import struct
+from dataclasses import dataclass
 from enum import IntEnum
 
 from gesture_teleop.protocol import lcmtypes as lt
+from gesture_teleop.protocol.authority import LCM_MAC_BYTES, Mac
+from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.errors import Malformed, OutOfRange, UnknownType
 from gesture_teleop.protocol.messages import (
     ArmMode,
@@ -26,7 +31,9 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
     Heartbeat,
+    LinkStatus,
     Message,
+    ModelVariant,
     ModeState,
     ProfileId,
     RejectCounters,
@@ -34,9 +41,12 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
     WatchdogState,
 )
-from gesture_teleop.protocol.validation import check_message
+from gesture_teleop.protocol.validation import check_message, check_nonce
 
 FINGERPRINT_SIZE = 8
+MAC_OFFSET = FINGERPRINT_SIZE + 8 + 8 + 8 + 1 + 8  # fingerprint, session, seq, stamp, valid, nonce
+PAYLOAD_OFFSET = MAC_OFFSET + LCM_MAC_BYTES
+ZERO_MAC = bytes(LCM_MAC_BYTES)
 
 
 def new_session_id() -> int:
@@ -51,12 +61,14 @@ def _enum(enum: type[IntEnum], value: int) -> IntEnum:
         raise OutOfRange(f"{value!r} is not a {enum.__name__}") from None
 
 
-def _header(msg: Message, session: int) -> lt.header_t:
+def _header(msg: Message, session: int, nonce: int) -> lt.header_t:
     header = lt.header_t()
     header.session = session
     header.seq = msg.seq
     header.stamp_us = msg.stamp_us
     header.valid = msg.valid
+    header.nonce = nonce
+    header.mac = ZERO_MAC
     return header
 
 
@@ -101,6 +113,7 @@ def _enc_heartbeat(m: Heartbeat, w: lt.heartbeat_t) -> None:
     w.classify_ms, w.policy_ms = m.classify_ms, m.policy_ms
     w.hands_tracked, w.camera_ok = m.hands_tracked, m.camera_ok
     w.dropped_frames, w.errors = m.dropped_frames, m.errors
+    w.link, w.keyed, w.model_variant = int(m.link), m.keyed, int(m.model_variant)
 
 
 def _enc_robot_state(m: RobotState, w: lt.robot_state_t) -> None:
@@ -117,6 +130,10 @@ def _enc_robot_state(m: RobotState, w: lt.robot_state_t) -> None:
         m.rejected.wrong_type,
     )
     r.malformed, r.out_of_range = m.rejected.malformed, m.rejected.out_of_range
+    r.bad_mac, r.not_holder = m.rejected.bad_mac, m.rejected.not_holder
+    r.awaiting_zero = m.rejected.awaiting_zero
+    w.nonce, w.lease_holder = m.nonce, m.lease_holder
+    w.awaiting_zero, w.keyed = m.awaiting_zero, m.keyed
 
 
 # --- LCM -> semantic ---------------------------------------------------------
@@ -174,6 +191,9 @@ def _dec_heartbeat(w: lt.heartbeat_t) -> Heartbeat:
         camera_ok=w.camera_ok,
         dropped_frames=w.dropped_frames,
         errors=w.errors,
+        link=_enum(LinkStatus, w.link),
+        keyed=w.keyed,
+        model_variant=_enum(ModelVariant, w.model_variant),
         **_head(w),
     )
 
@@ -200,7 +220,14 @@ def _dec_robot_state(w: lt.robot_state_t) -> RobotState:
             wrong_type=r.wrong_type,
             malformed=r.malformed,
             out_of_range=r.out_of_range,
+            bad_mac=r.bad_mac,
+            not_holder=r.not_holder,
+            awaiting_zero=r.awaiting_zero,
         ),
+        nonce=w.nonce,
+        lease_holder=w.lease_holder,
+        awaiting_zero=w.awaiting_zero,
+        keyed=w.keyed,
         **_head(w),
     )
 
@@ -214,7 +241,9 @@ class _Binding:
         self.encode = encode
         self.decode = decode
         self.fingerprint = wire_type._get_packed_fingerprint()
-        self.size = len(wire_type().encode())  # every type is fixed-size
+        sample = wire_type()
+        sample.header.mac = ZERO_MAC
+        self.size = len(sample.encode())  # every type is fixed-size
 
 
 BINDINGS: dict[type, _Binding] = {
@@ -233,30 +262,48 @@ BINDINGS: dict[type, _Binding] = {
 BY_FINGERPRINT: dict[bytes, _Binding] = {b.fingerprint: b for b in BINDINGS.values()}
 
 
+@dataclass(frozen=True, slots=True)
+class LcmFrame:
+    """One decoded LCM message with what its header says about its sender."""
+
+    msg: Message
+    session: int
+    nonce: int
+    tag: bytes  # the MAC as received
+    data: bytes  # the raw message (for the MAC check)
+
+
 class LcmCodec:
-    """Semantic message <-> LCM bytes. One instance per sender run (it holds the session id)."""
+    """Semantic message <-> LCM bytes. One instance per sender run: it holds the session id
+    and the MAC key (`authority.Mac`; none: the empty-key MAC, integrity only)."""
 
-    def __init__(self, session: int | None = None) -> None:
+    def __init__(self, session: int | None = None, mac: Mac | None = None) -> None:
         self.session = new_session_id() if session is None else session
+        self.mac = mac or Mac()
 
-    def encode(self, msg: Message) -> bytes:
+    def encode(self, msg: Message, *, nonce: int = 0, channel: str | None = None) -> bytes:
+        """Validate, encode and sign. `channel` defaults to the type's default channel."""
         binding = BINDINGS.get(type(msg))
         if binding is None:
             raise TypeError(f"not a protocol message: {type(msg).__name__}")
         check_message(msg)
+        check_nonce(nonce)
         wire = binding.wire_type()
-        wire.header = _header(msg, self.session)
+        wire.header = _header(msg, self.session, nonce)
         binding.encode(msg, wire)
-        return wire.encode()
+        data = wire.encode()
+        tag = self.mac.lcm(channel or channel_name(type(msg)), data)
+        return data[:MAC_OFFSET] + tag + data[PAYLOAD_OFFSET:]
 
     @staticmethod
-    def decode(data: bytes, expected_type: type | None = None) -> tuple[Message, int]:
-        """Decode one LCM message; returns (message, sender session)."""
+    def unpack(data: bytes, expected_type: type | None = None) -> LcmFrame:
+        """Decode one LCM message and its header (the MAC is not checked here)."""
+        data = bytes(data)
         if len(data) < FINGERPRINT_SIZE:
             raise Malformed(f"{len(data)} bytes: shorter than an LCM fingerprint")
-        binding = BY_FINGERPRINT.get(bytes(data[:FINGERPRINT_SIZE]))
+        binding = BY_FINGERPRINT.get(data[:FINGERPRINT_SIZE])
         if binding is None:
-            raise UnknownType(f"unknown LCM fingerprint {bytes(data[:8]).hex()}")
+            raise UnknownType(f"unknown LCM fingerprint {data[:8].hex()}")
         if expected_type is not None and binding.msg_type is not expected_type:
             raise UnknownType(
                 f"{binding.msg_type.__name__} on the channel of {expected_type.__name__}"
@@ -264,9 +311,22 @@ class LcmCodec:
         if len(data) != binding.size:
             raise Malformed(f"{binding.msg_type.__name__}: {len(data)} bytes, not {binding.size}")
         try:
-            wire = binding.wire_type.decode(bytes(data))
+            wire = binding.wire_type.decode(data)
         except (ValueError, struct.error) as error:
             raise Malformed(f"undecodable {binding.msg_type.__name__}: {error}") from None
         msg = binding.decode(wire)
         check_message(msg)
-        return msg, wire.header.session
+        header = wire.header
+        check_nonce(header.nonce)
+        return LcmFrame(msg, header.session, header.nonce, header.mac, data)
+
+    @staticmethod
+    def decode(data: bytes, expected_type: type | None = None) -> tuple[Message, int]:
+        """Decode one LCM message; returns (message, sender session). No MAC check."""
+        frame = LcmCodec.unpack(data, expected_type)
+        return frame.msg, frame.session
+
+    def verify(self, frame: LcmFrame, channel: str) -> bool:
+        """Does the frame's MAC verify with this codec's key, on this channel?"""
+        zeroed = frame.data[:MAC_OFFSET] + ZERO_MAC + frame.data[PAYLOAD_OFFSET:]
+        return self.mac.check_lcm(channel, zeroed, frame.tag)

@@ -23,6 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import IntEnum
 
+#: Wire protocol version: LCM fingerprints and the DBC's VERSION string change with it.
+#: 2: nonce, MAC, lease holder and authority counters (docs/PROTOCOL.md, "Authority").
+PROTOCOL_VERSION = 2
+
 MAX_ARM_JOINTS = 7
 HAND_CHANNELS = ("thumb", "index", "middle", "ring", "little", "wrist_pitch", "wrist_yaw")
 MAX_HAND_CHANNELS = len(HAND_CHANNELS)
@@ -92,6 +96,24 @@ class EStopReason(IntEnum):
     SIGNAL = 2  # daemon shutdown / signal handler
     FAULT = 3  # internal fault
     EXTERNAL = 4  # another node on the bus
+
+
+class LinkStatus(IntEnum):
+    """The daemon's view of its command authority (Heartbeat.link; daemon/robotlink.py)."""
+
+    NO_ROBOT = 0  # no RobotState (so no nonce) heard recently: the daemon sends holds only
+    HOLDER = 1  # this session holds the control lease and the robot is armed
+    FREE = 2  # the robot is heard and nobody holds the lease: the next command takes it
+    OTHER_OPERATOR = 3  # another session holds the lease: holds only
+    AWAITING_ZERO = 4  # this session holds the lease; the robot waits for a zero/hold command
+
+
+class ModelVariant(IntEnum):
+    """The hand landmarker the daemon runs (Heartbeat.model_variant)."""
+
+    UNKNOWN = 0
+    FULL = 1
+    LITE = 2
 
 
 class WatchdogState(IntEnum):
@@ -195,6 +217,9 @@ class Heartbeat:
     camera_ok: bool = False
     dropped_frames: int = 0
     errors: int = 0
+    link: LinkStatus = LinkStatus.NO_ROBOT  # the command authority as this daemon sees it
+    keyed: bool = False  # the daemon signs with a configured key (False: integrity only)
+    model_variant: ModelVariant = ModelVariant.UNKNOWN
     valid: bool = True
     seq: int = 0
     stamp_us: int = 0
@@ -209,12 +234,13 @@ class RejectCounters:
     wrong_type: int = 0  # unknown id / channel type / LCM fingerprint
     malformed: int = 0  # wrong length, truncated, oversized
     out_of_range: int = 0  # NaN, inf, or a value outside the signal's range
+    bad_mac: int = 0  # no/wrong MAC, or a nonce that is not one of the robot's current ones
+    not_holder: int = 0  # a command from a session that does not hold the control lease
+    awaiting_zero: int = 0  # motion refused until the holder has sent a zero/hold command
 
     @property
     def total(self) -> int:
-        return (
-            self.bad_crc + self.stale_counter + self.wrong_type + self.malformed + self.out_of_range
-        )
+        return sum(getattr(self, name) for name in REJECT_FIELDS)
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,11 +261,25 @@ class RobotState:
     ik_clamped: bool = False  # the last Cartesian target was out of reach and clamped
     task_success: bool = False  # the scene's success check
     rejected: RejectCounters = field(default_factory=RejectCounters)
+    nonce: int = 0  # the robot's current nonce (uint32, 0: none); commands echo it
+    lease_holder: int = 0  # session that holds the control lease, 0: nobody
+    awaiting_zero: bool = False  # motion is refused until the holder sends a zero/hold
+    keyed: bool = False  # the robot verifies MACs with a configured key
     valid: bool = True
     seq: int = 0
     stamp_us: int = 0
 
 
+REJECT_FIELDS = (
+    "bad_crc",
+    "stale_counter",
+    "wrong_type",
+    "malformed",
+    "out_of_range",
+    "bad_mac",
+    "not_holder",
+    "awaiting_zero",
+)
 COMMAND_TYPES = (BaseVelocity, ArmTarget, Gripper, HandJoints, ModeState, EStop)
 ALL_MESSAGE_TYPES = (*COMMAND_TYPES, Heartbeat, RobotState)
 Message = (

@@ -14,6 +14,7 @@ from gesture_teleop.protocol.messages import (
     MAX_ARM_JOINTS,
     MAX_HAND_CHANNELS,
     MAX_STATE_JOINTS,
+    REJECT_FIELDS,
     ArmMode,
     ArmTarget,
     BaseVelocity,
@@ -24,7 +25,9 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
     Heartbeat,
+    LinkStatus,
     Message,
+    ModelVariant,
     ModeState,
     ProfileId,
     RobotState,
@@ -34,6 +37,8 @@ from gesture_teleop.protocol.messages import (
 
 UINT32_MAX = 2**32 - 1
 INT64_MAX = 2**63 - 1
+NONCE = (0, UINT32_MAX)  # 0: no nonce (heard none / a robot message)
+SESSION = (0, INT64_MAX)  # LCM: 62-bit random per run; CAN: 16 bits; 0: nobody
 
 # Physical ranges (SI). Margins above the fastest seed robot, below the wire's raw range.
 LINEAR_SPEED = (-5.0, 5.0)  # m/s
@@ -98,6 +103,10 @@ def _check_header(msg: Message) -> None:
     check_int("stamp_us", msg.stamp_us, 0, INT64_MAX)
 
 
+def check_nonce(nonce: int) -> None:
+    check_int("nonce", nonce, *NONCE)
+
+
 def _base_velocity(m: BaseVelocity) -> None:
     check_real("v", m.v, LINEAR_SPEED)
     check_real("omega", m.omega, ANGULAR_SPEED)
@@ -145,6 +154,9 @@ def _heartbeat(m: Heartbeat) -> None:
     check_bool("camera_ok", m.camera_ok)
     check_int("dropped_frames", m.dropped_frames, 0, UINT32_MAX)
     check_int("errors", m.errors, 0, UINT32_MAX)
+    check_enum("link", m.link, LinkStatus)
+    check_bool("keyed", m.keyed)
+    check_enum("model_variant", m.model_variant, ModelVariant)
 
 
 def _robot_state(m: RobotState) -> None:
@@ -158,10 +170,12 @@ def _robot_state(m: RobotState) -> None:
     check_real("gripper_opening", m.gripper_opening, UNIT)
     check_tuple("hand_positions", m.hand_positions, MAX_HAND_CHANNELS, HAND_CHANNEL_RANGES)
     check_enum("watchdog", m.watchdog, WatchdogState)
-    for name in ("estop_engaged", "ik_clamped", "task_success"):
+    for name in ("estop_engaged", "ik_clamped", "task_success", "awaiting_zero", "keyed"):
         check_bool(name, getattr(m, name))
-    for name in ("bad_crc", "stale_counter", "wrong_type", "malformed", "out_of_range"):
+    for name in REJECT_FIELDS:
         check_int(f"rejected.{name}", getattr(m.rejected, name), 0, INT64_MAX)
+    check_int("nonce", m.nonce, *NONCE)
+    check_int("lease_holder", m.lease_holder, *SESSION)
 
 
 _CHECKS = {

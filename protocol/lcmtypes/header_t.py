@@ -8,13 +8,13 @@ from io import BytesIO
 import struct
 
 class header_t(object):
-    """ Common header of every gesture-teleop message (see docs/PROTOCOL.md). """
+    """ Common header of every gesture-teleop message, protocol version 2 (see docs/PROTOCOL.md). """
 
-    __slots__ = ["session", "seq", "stamp_us", "valid"]
+    __slots__ = ["session", "seq", "stamp_us", "valid", "nonce", "mac"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "boolean"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "boolean", "int64_t", "byte"]
 
-    __dimensions__ = [None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, [16]]
 
     def __init__(self):
         self.session = 0
@@ -33,8 +33,20 @@ class header_t(object):
 
         self.valid = False
         """
-        source time, microseconds since the Unix epoch
+        source time, microseconds since the Unix epoch (latency only)
         LCM Type: boolean
+        """
+
+        self.nonce = 0
+        """
+        false: the sender has no information, do not act on the payload
+        LCM Type: int64_t
+        """
+
+        self.mac = b""
+        """
+        the robot nonce this message echoes (uint32; 0: none heard)
+        LCM Type: byte[16]
         """
 
 
@@ -45,7 +57,8 @@ class header_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqb", self.session, self.seq, self.stamp_us, self.valid))
+        buf.write(struct.pack(">qqqbq", self.session, self.seq, self.stamp_us, self.valid, self.nonce))
+        buf.write(bytearray(self.mac[:16]))
 
     @staticmethod
     def decode(data: bytes):
@@ -62,12 +75,14 @@ class header_t(object):
         self = header_t()
         self.session, self.seq, self.stamp_us = struct.unpack(">qqq", buf.read(24))
         self.valid = bool(struct.unpack('b', buf.read(1))[0])
+        self.nonce = struct.unpack(">q", buf.read(8))[0]
+        self.mac = buf.read(16)
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if header_t in parents: return 0
-        tmphash = (0x96613349063d97c4) & 0xffffffffffffffff
+        tmphash = (0xf4edf6d4fe5f5ef) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -11,11 +11,11 @@ import gesture_teleop.protocol.lcmtypes
 
 class heartbeat_t(object):
 
-    __slots__ = ["header", "state", "profile", "mode", "fps", "latency_ms", "track_ms", "classify_ms", "policy_ms", "hands_tracked", "camera_ok", "dropped_frames", "errors"]
+    __slots__ = ["header", "state", "profile", "mode", "fps", "latency_ms", "track_ms", "classify_ms", "policy_ms", "hands_tracked", "camera_ok", "dropped_frames", "errors", "link", "keyed", "model_variant"]
 
-    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "int8_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "int8_t", "boolean", "int64_t", "int64_t"]
+    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "int8_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "int8_t", "boolean", "int64_t", "int64_t", "int8_t", "boolean", "int8_t"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.header = gesture_teleop.protocol.lcmtypes.header_t()
@@ -60,6 +60,20 @@ class heartbeat_t(object):
         """ LCM Type: int64_t """
         self.errors = 0
         """ LCM Type: int64_t """
+        self.link = 0
+        """ LCM Type: int8_t """
+        self.keyed = False
+        """
+        LinkStatus: the command authority as this daemon sees it
+        LCM Type: boolean
+        """
+
+        self.model_variant = 0
+        """
+        signed with a configured key
+        LCM Type: int8_t
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -70,7 +84,7 @@ class heartbeat_t(object):
     def _encode_one(self, buf):
         assert self.header._get_packed_fingerprint() == gesture_teleop.protocol.lcmtypes.header_t._get_packed_fingerprint()
         self.header._encode_one(buf)
-        buf.write(struct.pack(">bbbdddddbbqq", self.state, self.profile, self.mode, self.fps, self.latency_ms, self.track_ms, self.classify_ms, self.policy_ms, self.hands_tracked, self.camera_ok, self.dropped_frames, self.errors))
+        buf.write(struct.pack(">bbbdddddbbqqbbb", self.state, self.profile, self.mode, self.fps, self.latency_ms, self.track_ms, self.classify_ms, self.policy_ms, self.hands_tracked, self.camera_ok, self.dropped_frames, self.errors, self.link, self.keyed, self.model_variant))
 
     @staticmethod
     def decode(data: bytes):
@@ -88,14 +102,16 @@ class heartbeat_t(object):
         self.header = gesture_teleop.protocol.lcmtypes.header_t._decode_one(buf)
         self.state, self.profile, self.mode, self.fps, self.latency_ms, self.track_ms, self.classify_ms, self.policy_ms, self.hands_tracked = struct.unpack(">bbbdddddb", buf.read(44))
         self.camera_ok = bool(struct.unpack('b', buf.read(1))[0])
-        self.dropped_frames, self.errors = struct.unpack(">qq", buf.read(16))
+        self.dropped_frames, self.errors, self.link = struct.unpack(">qqb", buf.read(17))
+        self.keyed = bool(struct.unpack('b', buf.read(1))[0])
+        self.model_variant = struct.unpack(">b", buf.read(1))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if heartbeat_t in parents: return 0
         newparents = parents + [heartbeat_t]
-        tmphash = (0x2d525499ff7cb263+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
+        tmphash = (0x11668b0dc45b7e1a+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -9,11 +9,11 @@ import struct
 
 class reject_counters_t(object):
 
-    __slots__ = ["bad_crc", "stale_counter", "wrong_type", "malformed", "out_of_range"]
+    __slots__ = ["bad_crc", "stale_counter", "wrong_type", "malformed", "out_of_range", "bad_mac", "not_holder", "awaiting_zero"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t"]
 
-    __dimensions__ = [None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.bad_crc = 0
@@ -26,6 +26,20 @@ class reject_counters_t(object):
         """ LCM Type: int64_t """
         self.out_of_range = 0
         """ LCM Type: int64_t """
+        self.bad_mac = 0
+        """ LCM Type: int64_t """
+        self.not_holder = 0
+        """
+        no/wrong MAC, or a nonce not among the robot's current ones
+        LCM Type: int64_t
+        """
+
+        self.awaiting_zero = 0
+        """
+        a command from a session without the control lease
+        LCM Type: int64_t
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -34,7 +48,7 @@ class reject_counters_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqqq", self.bad_crc, self.stale_counter, self.wrong_type, self.malformed, self.out_of_range))
+        buf.write(struct.pack(">qqqqqqqq", self.bad_crc, self.stale_counter, self.wrong_type, self.malformed, self.out_of_range, self.bad_mac, self.not_holder, self.awaiting_zero))
 
     @staticmethod
     def decode(data: bytes):
@@ -49,13 +63,13 @@ class reject_counters_t(object):
     @staticmethod
     def _decode_one(buf):
         self = reject_counters_t()
-        self.bad_crc, self.stale_counter, self.wrong_type, self.malformed, self.out_of_range = struct.unpack(">qqqqq", buf.read(40))
+        self.bad_crc, self.stale_counter, self.wrong_type, self.malformed, self.out_of_range, self.bad_mac, self.not_holder, self.awaiting_zero = struct.unpack(">qqqqqqqq", buf.read(64))
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if reject_counters_t in parents: return 0
-        tmphash = (0x435ab0635f7d3adb) & 0xffffffffffffffff
+        tmphash = (0x8b09f1f3aa6af43) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -11,11 +11,11 @@ import gesture_teleop.protocol.lcmtypes
 
 class robot_state_t(object):
 
-    __slots__ = ["header", "base_x", "base_y", "base_yaw", "base_v", "base_omega", "n_joints", "joint_positions", "gripper_opening", "hand_positions", "watchdog", "estop_engaged", "ik_clamped", "task_success", "rejected"]
+    __slots__ = ["header", "base_x", "base_y", "base_yaw", "base_v", "base_omega", "n_joints", "joint_positions", "gripper_opening", "hand_positions", "watchdog", "estop_engaged", "ik_clamped", "task_success", "rejected", "nonce", "lease_holder", "awaiting_zero", "keyed"]
 
-    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "double", "double", "double", "double", "double", "int8_t", "double", "double", "double", "int8_t", "boolean", "boolean", "boolean", "gesture_teleop.protocol.lcmtypes.reject_counters_t"]
+    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "double", "double", "double", "double", "double", "int8_t", "double", "double", "double", "int8_t", "boolean", "boolean", "boolean", "gesture_teleop.protocol.lcmtypes.reject_counters_t", "int64_t", "int64_t", "boolean", "boolean"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, [8], None, [7], None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, [8], None, [7], None, None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.header = gesture_teleop.protocol.lcmtypes.header_t()
@@ -80,6 +80,26 @@ class robot_state_t(object):
         """ LCM Type: boolean """
         self.rejected = gesture_teleop.protocol.lcmtypes.reject_counters_t()
         """ LCM Type: gesture_teleop.protocol.lcmtypes.reject_counters_t """
+        self.nonce = 0
+        """ LCM Type: int64_t """
+        self.lease_holder = 0
+        """
+        current robot nonce (uint32): commands echo it
+        LCM Type: int64_t
+        """
+
+        self.awaiting_zero = False
+        """
+        session holding the control lease, 0 nobody
+        LCM Type: boolean
+        """
+
+        self.keyed = False
+        """
+        motion refused until the holder sends a zero/hold
+        LCM Type: boolean
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -97,6 +117,7 @@ class robot_state_t(object):
         buf.write(struct.pack(">bbbb", self.watchdog, self.estop_engaged, self.ik_clamped, self.task_success))
         assert self.rejected._get_packed_fingerprint() == gesture_teleop.protocol.lcmtypes.reject_counters_t._get_packed_fingerprint()
         self.rejected._encode_one(buf)
+        buf.write(struct.pack(">qqbb", self.nonce, self.lease_holder, self.awaiting_zero, self.keyed))
 
     @staticmethod
     def decode(data: bytes):
@@ -121,13 +142,16 @@ class robot_state_t(object):
         self.ik_clamped = bool(struct.unpack('b', buf.read(1))[0])
         self.task_success = bool(struct.unpack('b', buf.read(1))[0])
         self.rejected = gesture_teleop.protocol.lcmtypes.reject_counters_t._decode_one(buf)
+        self.nonce, self.lease_holder = struct.unpack(">qq", buf.read(16))
+        self.awaiting_zero = bool(struct.unpack('b', buf.read(1))[0])
+        self.keyed = bool(struct.unpack('b', buf.read(1))[0])
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if robot_state_t in parents: return 0
         newparents = parents + [robot_state_t]
-        tmphash = (0xd35b4a6866a79c7a+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)+ gesture_teleop.protocol.lcmtypes.reject_counters_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
+        tmphash = (0x5569ea042515d1c3+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)+ gesture_teleop.protocol.lcmtypes.reject_counters_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

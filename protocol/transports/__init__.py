@@ -29,6 +29,7 @@ __all__ = [
     "MessageCallback",
     "Transport",
     "add_transport_arguments",
+    "key_from_args",
     "open_transport",
     "transport_from_args",
 ]
@@ -40,6 +41,8 @@ def open_transport(name: str, **options) -> Transport:
     lcm:    url=None (-> $LCM_DEFAULT_URL or udpm://239.255.76.67:7667?ttl=0), channel_prefix="GT_"
     can:    interface="socketcan", channel="can0", plus any python-can Bus keyword
     inproc: bus="default", channel_prefix="GT_"
+    every:  key=None (32 bytes: sign and verify with it; None: the empty-key MAC, no
+            authenticity, see protocol/authority.py)
     """
     try:
         module_name, class_name = TRANSPORTS[name]
@@ -83,11 +86,31 @@ def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_CHANNEL_PREFIX,
         help="prefix of the LCM channel names, one per robot (default: %(default)s)",
     )
+    group.add_argument(
+        "--key-file",
+        metavar="PATH",
+        default=None,
+        help="32-byte key (mode 0600, `gesture-daemon keygen`) that signs and verifies every "
+        "message (default: the systemd credential gesture-teleop.key if present, else none: "
+        "NOT authenticated)",
+    )
+
+
+def key_from_args(args: argparse.Namespace) -> bytes | None:
+    """The key named by --key-file (or the systemd credential); None for no key. Raises
+    authority.KeyFileError with a one-line message."""
+    from gesture_teleop.protocol.authority import load_key, resolve_key_file
+
+    path = resolve_key_file(getattr(args, "key_file", None))
+    return None if path is None else load_key(path)
 
 
 def transport_from_args(args: argparse.Namespace) -> Transport:
+    key = key_from_args(args)
     if args.transport == "lcm":
-        return open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix)
+        return open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix, key=key)
     if args.transport == "can":
-        return open_transport("can", interface=args.can_interface, channel=args.can_channel)
-    return open_transport("inproc", channel_prefix=args.channel_prefix)
+        return open_transport(
+            "can", interface=args.can_interface, channel=args.can_channel, key=key
+        )
+    return open_transport("inproc", channel_prefix=args.channel_prefix, key=key)

@@ -17,11 +17,26 @@ import select
 import socket
 import threading
 from collections import deque
+from collections.abc import Sequence
 
 import can
-from gesture_teleop.protocol.can_codec import CanCodec, CanReceiver
-from gesture_teleop.protocol.errors import Malformed, RejectedMessage, RejectTally, UnknownType
-from gesture_teleop.protocol.messages import Message, RejectCounters
+from gesture_teleop.protocol.authority import CycleCounters, Gate
+from gesture_teleop.protocol.can_codec import (
+    MAX_CYCLE_FRAMES,
+    CanCodec,
+    CycleReceiver,
+    auth_specs,
+    encode_cycle,
+    new_can_session,
+)
+from gesture_teleop.protocol.errors import (
+    BadMac,
+    Malformed,
+    RejectedMessage,
+    RejectTally,
+    UnknownType,
+)
+from gesture_teleop.protocol.messages import Message, RejectCounters, RobotState
 from gesture_teleop.protocol.transports import DEFAULT_CAN_CHANNEL, DEFAULT_CAN_INTERFACE
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import Subscriptions
@@ -40,6 +55,7 @@ class CanTransport(Transport):
         interface: str = DEFAULT_CAN_INTERFACE,
         channel: str = DEFAULT_CAN_CHANNEL,
         channel_prefix: str | None = None,  # LCM only; CAN uses fixed ids (one bus per robot)
+        key: bytes | None = None,
         **bus_options,
     ) -> None:
         if interface == "udp_multicast" and channel == DEFAULT_CAN_CHANNEL:
@@ -57,8 +73,12 @@ class CanTransport(Transport):
             ) from error
         if interface == "udp_multicast":
             _enlarge_receive_buffer(self._bus)
+        self._init_authority(key)
         self._codec = CanCodec()
-        self._receiver = CanReceiver(self._codec)
+        self._session = new_can_session()
+        self._auth = auth_specs(self._codec)
+        self._cycles = CycleCounters()
+        self._receiver = CycleReceiver(self._codec, self.mac, lambda: self.gate.nonces())
         self._tally = RejectTally()
         self._subscriptions = Subscriptions()
         self._published_ids: set[int] = set()
@@ -83,14 +103,54 @@ class CanTransport(Transport):
 
     # --- send -------------------------------------------------------------------
 
-    def publish(self, msg: Message) -> None:
-        msg_type = type(msg)
-        frames = self._codec.encode(msg)
-        if msg_type not in self._published_types:
-            self._published_types.add(msg_type)
-            self._published_ids.update(self._codec.frame_ids(msg_type))
-        for frame_id, data in frames:
-            self._bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+    @property
+    def session(self) -> int:
+        """This sender run's 16-bit session id (in every authenticator frame it sends)."""
+        return self._session
+
+    def set_gate(self, gate: Gate) -> None:
+        super().set_gate(gate)
+        self._receiver.early_stop = gate.honours_unauthenticated_stop
+
+    def publish(self, msg: Message, *, nonce: int = 0) -> None:
+        self.publish_cycle((msg,), nonce=nonce)
+
+    def publish_cycle(self, msgs: Sequence[Message], *, nonce: int = 0) -> None:
+        """The messages' frames back to back, then one authenticator frame covering them
+        (a cycle wider than 15 frames is split into several authenticated cycles)."""
+        for chunk in self._chunks(msgs):
+            role = "robot" if any(isinstance(m, RobotState) for m in chunk) else "daemon"
+            auth = self._auth[role]
+            frames = encode_cycle(
+                self._codec,
+                chunk,
+                mac=self.mac,
+                session=self._session,
+                nonce=nonce,
+                counter=self._cycles.next(nonce),
+                auth=auth,
+            )
+            for msg in chunk:
+                if type(msg) not in self._published_types:
+                    self._published_types.add(type(msg))
+                    self._published_ids.update(self._codec.frame_ids(type(msg)))
+            self._published_ids.add(auth.frame_id)
+            for frame_id, data in frames:
+                self._bus.send(
+                    can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+                )
+
+    def _chunks(self, msgs: Sequence[Message]) -> list[list[Message]]:
+        chunks: list[list[Message]] = [[]]
+        size = 0
+        for msg in msgs:
+            n = len(self._codec.frames[type(msg)])
+            if size + n > MAX_CYCLE_FRAMES and chunks[-1]:
+                chunks.append([])
+                size = 0
+            chunks[-1].append(msg)
+            size += n
+        return [c for c in chunks if c]
 
     def publish_raw(self, frame_id: int, data: bytes, is_extended_id: bool = False) -> None:
         """Send an arbitrary frame (tests and the flood tool)."""
@@ -150,8 +210,9 @@ class CanTransport(Transport):
             accepted += self.handle_frame(frame)
         return accepted
 
-    def handle_frame(self, frame: can.Message | None) -> bool:
-        """Process one received frame as `poll` does (None: undecodable bus input)."""
+    def handle_frame(self, frame: can.Message | None) -> int:
+        """Process one received frame as `poll` does (None: undecodable bus input); returns
+        how many messages it dispatched (an authenticator frame releases its cycle)."""
         try:
             if frame is None:
                 raise Malformed("undecodable frame from the bus")
@@ -160,22 +221,32 @@ class CanTransport(Transport):
             if frame.is_extended_id or frame.is_fd:
                 raise UnknownType(f"extended or FD frame id {frame.arbitration_id:#x}")
             if frame.arbitration_id in self._published_ids:
-                return False  # our own traffic looped back
-            spec = self._codec.by_id.get(frame.arbitration_id)
-            if spec is not None and not self._subscriptions.wants(spec.msg_type):
-                return False
-            msg = self._receiver.feed(frame.arbitration_id, bytes(frame.data))
+                return 0  # our own traffic looped back (and other senders of our ids)
+            received = self._receiver.feed(frame.arbitration_id, bytes(frame.data))
         except RejectedMessage as error:
-            self._tally.count(error)
-            log.debug("rejected: %s", error)
-            return False
+            self._count(error)
+            return 0
         except Exception as error:  # a decoder bug must not kill the receive loop
             self._tally.count(Malformed(f"{type(error).__name__}: {error}"))
-            return False
-        if msg is None:
-            return False
-        self._subscriptions.dispatch(msg)
-        return True
+            return 0
+        for _ in range(received.dropped):
+            self._tally.count(BadMac("a frame set no authenticator covered"))
+        dispatched = 0
+        for msg, origin in received.messages:
+            if not self._subscriptions.wants(type(msg)):
+                continue
+            try:
+                self.gate.admit(msg, origin)
+            except RejectedMessage as error:
+                self._count(error)
+                continue
+            self._subscriptions.dispatch(msg)
+            dispatched += 1
+        return dispatched
+
+    def _count(self, error: RejectedMessage) -> None:
+        self._tally.count(error)
+        log.debug("rejected: %s", error)
 
     def fileno(self) -> int:
         return self._fd if self._thread is None else self._wake_r

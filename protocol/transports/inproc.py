@@ -28,15 +28,21 @@ _BUSES_LOCK = threading.Lock()
 class InprocTransport(Transport):
     name = "inproc"
 
-    def __init__(self, bus: str = "default", channel_prefix: str = DEFAULT_CHANNEL_PREFIX) -> None:
+    def __init__(
+        self,
+        bus: str = "default",
+        channel_prefix: str = DEFAULT_CHANNEL_PREFIX,
+        key: bytes | None = None,
+    ) -> None:
         self.bus = bus
         self.channel_prefix = channel_prefix
-        self._codec = LcmCodec()
+        self._init_authority(key)
+        self._codec = LcmCodec(mac=self.mac)
         self._tally = RejectTally()
         self._subscriptions = Subscriptions()
         self._published: set[type] = set()
         self._receiver = LcmReceiver(
-            channel_prefix, self._subscriptions, self._tally, self._published
+            channel_prefix, self._subscriptions, self._tally, self._published, self, self._codec
         )
         self._queue: deque[tuple[str, bytes]] = deque()
         self._wake_r, self._wake_w = os.pipe()
@@ -46,10 +52,15 @@ class InprocTransport(Transport):
         with _BUSES_LOCK:
             _BUSES.setdefault(bus, []).append(self)
 
-    def publish(self, msg: Message) -> None:
-        data = self._codec.encode(msg)
+    @property
+    def session(self) -> int:
+        return self._codec.session
+
+    def publish(self, msg: Message, *, nonce: int = 0) -> None:
+        channel = channel_name(type(msg), self.channel_prefix)
+        data = self._codec.encode(msg, nonce=nonce, channel=channel)
         self._published.add(type(msg))
-        self.publish_raw(channel_name(type(msg), self.channel_prefix), data)
+        self.publish_raw(channel, data)
 
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Put arbitrary bytes on a channel (tests: malformed and replayed input)."""

@@ -31,7 +31,10 @@ class LcmTransport(Transport):
     name = "lcm"
 
     def __init__(
-        self, url: str | None = None, channel_prefix: str = DEFAULT_CHANNEL_PREFIX
+        self,
+        url: str | None = None,
+        channel_prefix: str = DEFAULT_CHANNEL_PREFIX,
+        key: bytes | None = None,
     ) -> None:
         self.url = url or default_lcm_url()
         self.channel_prefix = channel_prefix
@@ -42,12 +45,13 @@ class LcmTransport(Transport):
                 f"cannot open LCM at {self.url!r} ({error}); udpm needs a multicast route, "
                 "e.g. `ip route add 224.0.0.0/4 dev lo` for a single host"
             ) from error
-        self._codec = LcmCodec()
+        self._init_authority(key)
+        self._codec = LcmCodec(mac=self.mac)
         self._tally = RejectTally()
         self._subscriptions = Subscriptions()
         self._published: set[type] = set()
         self._receiver = LcmReceiver(
-            channel_prefix, self._subscriptions, self._tally, self._published
+            channel_prefix, self._subscriptions, self._tally, self._published, self, self._codec
         )
         self._lcm_subscription = None
         self._accepted = 0
@@ -58,14 +62,13 @@ class LcmTransport(Transport):
         """This sender's random per-run session id (in every header it publishes)."""
         return self._codec.session
 
-    def publish(self, msg: Message) -> None:
+    def publish(self, msg: Message, *, nonce: int = 0) -> None:
         msg_type = type(msg)
-        data = self._codec.encode(msg)
         channel = self._channels.get(msg_type)
         if channel is None:
             channel = self._channels[msg_type] = channel_name(msg_type, self.channel_prefix)
             self._published.add(msg_type)
-        self._lc.publish(channel, data)
+        self._lc.publish(channel, self._codec.encode(msg, nonce=nonce, channel=channel))
 
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Send arbitrary bytes on a channel (tests and the flood tool)."""

@@ -1,8 +1,10 @@
 """What every transport does with what it receives: reject, count, or dispatch.
 
 `Subscriptions` holds the callbacks; `LcmReceiver` turns (channel, bytes) from
-LCM or the in-process bus into semantic messages: it decodes, validates, applies
-the per-type freshness rule, counts every refusal and dispatches the rest.
+LCM or the in-process bus (and, later, any transport that carries the LCM encoding)
+into semantic messages: it decodes and validates, checks the MAC, applies the
+per-type, per-session freshness rule to authentic messages, asks the gate
+(protocol/authority.py), counts every refusal and dispatches the rest.
 """
 
 from __future__ import annotations
@@ -10,12 +12,13 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 
+from gesture_teleop.protocol.authority import UNAUTHENTICATED, Origin
 from gesture_teleop.protocol.channels import channel_map
 from gesture_teleop.protocol.errors import Malformed, RejectedMessage, RejectTally, UnknownType
 from gesture_teleop.protocol.freshness import SessionFreshness
 from gesture_teleop.protocol.lcm_codec import LcmCodec
 from gesture_teleop.protocol.messages import Message
-from gesture_teleop.protocol.transports.base import MessageCallback
+from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 
 log = logging.getLogger(__name__)
 
@@ -58,12 +61,16 @@ class LcmReceiver:
         subscriptions: Subscriptions,
         tally: RejectTally,
         published: set[type],
+        transport: Transport,
+        codec: LcmCodec,
         on_reject: Callable[[RejectedMessage], None] | None = None,
     ) -> None:
         self._channels = channel_map(prefix)
         self._subscriptions = subscriptions
         self._tally = tally
         self._published = published
+        self._transport = transport  # its gate decides admission (set_gate may replace it)
+        self._codec = codec  # its key verifies the MACs
         self._freshness: dict[type, SessionFreshness] = {}
         self._on_reject = on_reject
 
@@ -77,11 +84,19 @@ class LcmReceiver:
         try:
             if msg_type is None:
                 raise UnknownType(f"unknown channel {channel!r}")
-            msg, session = LcmCodec.decode(data, msg_type)
-            freshness = self._freshness.get(msg_type)
-            if freshness is None:
-                freshness = self._freshness[msg_type] = SessionFreshness()
-            freshness.accept(session, msg.seq, msg.stamp_us)
+            frame = LcmCodec.unpack(data, msg_type)
+            msg = frame.msg
+            if self._codec.verify(frame, channel):
+                # only an authentic message may move its session's seq (a forged one
+                # must not be able to push the real sender's counter out of reach)
+                freshness = self._freshness.get(msg_type)
+                if freshness is None:
+                    freshness = self._freshness[msg_type] = SessionFreshness()
+                freshness.accept(frame.session, msg.seq)
+                origin = Origin(session=frame.session, nonce=frame.nonce, authentic=True)
+            else:
+                origin = UNAUTHENTICATED
+            self._transport.gate.admit(msg, origin)
         except RejectedMessage as error:
             self._reject(error)
             return False

@@ -23,6 +23,8 @@ from gesture_teleop.protocol.messages import (
     GripperAction,
     HandJoints,
     Heartbeat,
+    LinkStatus,
+    ModelVariant,
     ModeState,
     ProfileId,
     RejectCounters,
@@ -37,6 +39,9 @@ GOLDEN_LCM = DATA / "golden_lcm.json"
 GOLDEN_CAN = DATA / "golden_can.json"
 GOLDEN_SESSION = 0x0123456789ABCDEF
 GOLDEN_STAMP_US = 1_765_000_000_123_000  # fixed, on a whole millisecond
+GOLDEN_KEY = bytes(range(32))
+GOLDEN_NONCE = 0x5EED1234
+GOLDEN_CAN_SESSION = 0xBEEF
 
 
 def golden_messages() -> dict[str, object]:
@@ -78,6 +83,9 @@ def golden_messages() -> dict[str, object]:
             camera_ok=True,
             dropped_frames=12,
             errors=1,
+            link=LinkStatus.HOLDER,
+            keyed=True,
+            model_variant=ModelVariant.LITE,
             **h,
         ),
         "robot_state": RobotState(
@@ -94,7 +102,13 @@ def golden_messages() -> dict[str, object]:
             estop_engaged=False,
             ik_clamped=True,
             task_success=False,
-            rejected=RejectCounters(bad_crc=1, stale_counter=2, wrong_type=3, malformed=4),
+            rejected=RejectCounters(
+                bad_crc=1, stale_counter=2, wrong_type=3, malformed=4, bad_mac=5, not_holder=6
+            ),
+            nonce=GOLDEN_NONCE,
+            lease_holder=GOLDEN_CAN_SESSION,
+            awaiting_zero=True,
+            keyed=True,
             **h,
         ),
     }
@@ -166,6 +180,9 @@ STRATEGIES = {
         camera_ok=st.booleans(),
         dropped_frames=COUNT,
         errors=COUNT,
+        link=st.sampled_from(LinkStatus),
+        keyed=st.booleans(),
+        model_variant=st.sampled_from(ModelVariant),
         **HEADER,
     ),
     RobotState: st.builds(
@@ -190,21 +207,50 @@ STRATEGIES = {
             wrong_type=st.integers(0, 65535),
             malformed=st.integers(0, 65535),
             out_of_range=st.integers(0, 65535),
+            bad_mac=st.integers(0, 65535),
+            not_holder=st.integers(0, 65535),
+            awaiting_zero=st.integers(0, 65535),
         ),
+        nonce=st.integers(*v.NONCE),
+        lease_holder=st.integers(0, 65535),  # what CAN carries (16-bit sessions)
+        awaiting_zero=st.booleans(),
+        keyed=st.booleans(),
         **HEADER,
     ),
 }
 
 
+def signed_goldens() -> dict[str, object]:
+    """The messages of the signed vectors (key GOLDEN_KEY, nonce GOLDEN_NONCE)."""
+    m = golden_messages()
+    return {"base_velocity": m["base_velocity"], "robot_state": m["robot_state"]}
+
+
 def encode_goldens() -> tuple[dict, dict]:
-    from gesture_teleop.protocol.can_codec import CanCodec
+    from gesture_teleop.protocol.authority import Mac
+    from gesture_teleop.protocol.can_codec import CanCodec, auth_specs, encode_cycle
     from gesture_teleop.protocol.lcm_codec import LcmCodec
+    from gesture_teleop.protocol.messages import RobotState
 
     lcm_codec, can_codec = LcmCodec(GOLDEN_SESSION), CanCodec()
     lcm_out, can_out = {}, {}
     for name, msg in golden_messages().items():
         lcm_out[name] = lcm_codec.encode(msg).hex()
         can_out[name] = [[f"{fid:#05x}", data.hex()] for fid, data in can_codec.encode(msg)]
+    signer, auth = LcmCodec(GOLDEN_SESSION, Mac(GOLDEN_KEY)), auth_specs(can_codec)
+    for name, msg in signed_goldens().items():
+        lcm_out[f"signed_{name}"] = signer.encode(msg, nonce=GOLDEN_NONCE).hex()
+        role = "robot" if isinstance(msg, RobotState) else "daemon"
+        frames = encode_cycle(
+            can_codec,
+            [msg],
+            mac=Mac(GOLDEN_KEY),
+            session=GOLDEN_CAN_SESSION,
+            nonce=GOLDEN_NONCE,
+            counter=3,
+            auth=auth[role],
+        )
+        can_out[f"signed_{name}"] = [[f"{fid:#05x}", data.hex()] for fid, data in frames]
     return lcm_out, can_out
 
 

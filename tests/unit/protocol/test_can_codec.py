@@ -9,23 +9,44 @@ import os
 import cantools
 import pytest
 from cantools.autosar.end_to_end import compute_profile2_crc
-from gesture_teleop.protocol.can_codec import DBC_PATH, CanCodec, CanReceiver
+from gesture_teleop.protocol.authority import Mac
+from gesture_teleop.protocol.can_codec import (
+    DBC_PATH,
+    CanCodec,
+    CanReceiver,
+    CycleReceiver,
+    auth_specs,
+    encode_cycle,
+)
 from gesture_teleop.protocol.crc import crc8h2f_profile2
-from gesture_teleop.protocol.errors import BadCrc, Malformed, OutOfRange, StaleCounter, UnknownType
+from gesture_teleop.protocol.errors import (
+    BadCrc,
+    BadMac,
+    Malformed,
+    OutOfRange,
+    StaleCounter,
+    UnknownType,
+)
 from gesture_teleop.protocol.messages import (
     ALL_MESSAGE_TYPES,
     BaseVelocity,
+    EStop,
     Gripper,
     RejectCounters,
+    RobotState,
 )
 from hypothesis import HealthCheck, given, settings
 
 from tests.unit.protocol.samples import (
     GOLDEN_CAN,
+    GOLDEN_CAN_SESSION,
+    GOLDEN_KEY,
+    GOLDEN_NONCE,
     GOLDEN_STAMP_US,
     STRATEGIES,
     encode_goldens,
     golden_messages,
+    signed_goldens,
 )
 
 CODEC = CanCodec()
@@ -161,22 +182,27 @@ def test_out_of_range_raw_value_is_rejected() -> None:
         CODEC.decode_frame(frame_id, bytes(forged))
 
 
-def test_receiver_applies_only_complete_frame_sets() -> None:
+def test_receiver_completes_only_whole_frame_sets() -> None:
     receiver = CanReceiver(CODEC)
     msg = golden_messages()["arm_target"]
     frames = CODEC.encode(msg)
-    assert [receiver.feed(f, d, now_ms=0) for f, d in frames[:3]] == [None] * 3
-    # the set is broken by a part from another message: nothing is applied
+    assert [receiver.feed(f, d) for f, d in frames[:3]] == [None] * 3
+    # the set is broken by a part from another message: nothing is completed
     next_frames = CODEC.encode(
         dataclasses.replace(msg, seq=msg.seq + 1, stamp_us=msg.stamp_us + 1000)
     )
     with pytest.raises(StaleCounter):
-        receiver.feed(*next_frames[3], now_ms=1)
-    # a fresh, complete set goes through
-    out = [receiver.feed(f, d, now_ms=2) for f, d in next_frames]
+        receiver.feed(*next_frames[3])
+    # a fresh, complete set goes through; it is applied only when committed
+    out = [receiver.feed(f, d) for f, d in next_frames]
     assert out[:3] == [None] * 3 and out[3] is not None
+    assert out[3].frames == next_frames
+    committed = receiver.commit(out[3])
+    assert committed.joint_positions == pytest.approx(msg.joint_positions, abs=1e-4)
     with pytest.raises(StaleCounter):  # a part out of order
-        receiver.feed(*frames[2], now_ms=3)
+        receiver.feed(*frames[2])
+    with pytest.raises(StaleCounter):  # the committed set again: a repeated counter
+        receiver.feed(*next_frames[0])
 
 
 def test_a_frame_cannot_join_another_message_with_the_same_counter() -> None:
@@ -186,9 +212,113 @@ def test_a_frame_cannot_join_another_message_with_the_same_counter() -> None:
     old = golden_messages()["arm_target"]
     new = dataclasses.replace(old, seq=old.seq + 16, stamp_us=old.stamp_us + 16 * 33_000)
     old_frames, new_frames = CODEC.encode(old), CODEC.encode(new)
-    assert receiver.feed(*new_frames[0], now_ms=0) is None
+    assert receiver.feed(*new_frames[0]) is None
     assert old_frames[1][1][1] & 0xF == new_frames[1][1][1] & 0xF  # same counter
     with pytest.raises(BadCrc):
-        receiver.feed(*old_frames[1], now_ms=1)
-    out = [receiver.feed(f, d, now_ms=2) for f, d in new_frames[1:]]
-    assert out[-1].joint_positions == pytest.approx(new.joint_positions, abs=1e-4)
+        receiver.feed(*old_frames[1])
+    out = [receiver.feed(f, d) for f, d in new_frames[1:]]
+    msg = receiver.commit(out[-1])
+    assert msg.joint_positions == pytest.approx(new.joint_positions, abs=1e-4)
+
+
+def test_authenticator_layout_matches_cantools() -> None:
+    specs = auth_specs(CODEC)
+    for role, spec in specs.items():
+        data = spec.encode(counter=5, nonce_idx=0xA, session=0xBEEF, n_frames=11, tag=0xABCDEF1)
+        decoded = DB.get_message_by_frame_id(spec.frame_id).decode(data)
+        assert (decoded["Counter"], decoded["NonceIdx"], decoded["Session"]) == (5, 10, 0xBEEF)
+        assert (decoded["NFrames"], decoded["Mac"]) == (11, 0xABCDEF1), role
+        assert data[0] == compute_profile2_crc(data, spec.data_id)
+        fields = spec.decode(data)
+        assert (fields.counter, fields.nonce_idx, fields.session) == (5, 0xA, 0xBEEF)
+        assert (fields.n_frames, fields.tag) == (11, 0xABCDEF1)
+    assert specs["daemon"].frame_id > max(
+        CODEC.by_id[i].frame_id
+        for i in CODEC.by_id
+        if CODEC.by_id[i].db_message.senders == ["DAEMON"]
+    )
+    robot_ids = [i for i in CODEC.by_id if CODEC.by_id[i].msg_type is RobotState]
+    assert specs["robot"].frame_id > max(robot_ids)  # sent after the frames it covers
+
+
+def _cycle(msgs, *, mac=None, session=0x1234, nonce=0, counter=0, role="daemon"):
+    return encode_cycle(
+        CODEC,
+        msgs,
+        mac=mac or Mac(),
+        session=session,
+        nonce=nonce,
+        counter=counter,
+        auth=auth_specs(CODEC)[role],
+    )
+
+
+def test_a_cycle_is_applied_only_once_its_authenticator_verifies() -> None:
+    key = bytes(range(32))
+    rx = CycleReceiver(CODEC, Mac(key), nonces=lambda: [0x1234567A])
+    msgs = [BaseVelocity(v=0.5, seq=1, stamp_us=GOLDEN_STAMP_US), golden_messages()["arm_target"]]
+    frames = _cycle(msgs, mac=Mac(key), nonce=0x1234567A)
+    assert len(frames) == 1 + 4 + 1
+    results = [rx.feed(f, d) for f, d in frames]
+    assert all(not r.messages for r in results[:-1])  # nothing before the authenticator
+    applied = results[-1].messages
+    assert [type(m) for m, _ in applied] == [BaseVelocity, type(msgs[1])]
+    origin = applied[0][1]
+    assert (origin.session, origin.nonce, origin.authentic) == (0x1234, 0x1234567A, True)
+    # the same cycle again (a replay inside the nonce window): refused
+    for f, d in frames[:-1]:
+        with pytest.raises(StaleCounter):
+            rx.feed(f, d)
+    with pytest.raises(BadMac):
+        rx.feed(*frames[-1])
+
+
+def test_forged_cycles_with_a_valid_crc_are_refused() -> None:
+    key = bytes(range(32))
+    nonce = 0x0BADF00D
+    rx = CycleReceiver(CODEC, Mac(key), nonces=lambda: [nonce])
+    forged = [BaseVelocity(v=0.8, seq=1, stamp_us=GOLDEN_STAMP_US)]
+    for frames in (
+        _cycle(forged, nonce=nonce),  # no key (the empty-key MAC)
+        _cycle(forged, mac=Mac(bytes(32)), nonce=nonce),  # another key
+        _cycle(forged, mac=Mac(key), nonce=0x1111111D),  # an old nonce, same low bits
+    ):
+        assert not rx.feed(*frames[0]).messages
+        with pytest.raises(BadMac):
+            rx.feed(*frames[1])
+    # data frames with no authenticator at all are never applied, and dropped (counted)
+    # once a verified cycle passes them
+    assert not rx.feed(
+        *CODEC.encode(BaseVelocity(v=0.9, seq=2, stamp_us=GOLDEN_STAMP_US))[0]
+    ).messages
+    good = _cycle([BaseVelocity(v=0.1, seq=3, stamp_us=GOLDEN_STAMP_US)], mac=Mac(key), nonce=nonce)
+    rx.feed(*good[0])
+    result = rx.feed(*good[1])
+    assert [m.v for m, _ in result.messages] == [0.1] and result.dropped >= 1
+
+
+def test_an_estop_engage_is_released_at_once_when_early_stop() -> None:
+    rx = CycleReceiver(CODEC, Mac(bytes(32)), early_stop=True)
+    frames = CODEC.encode(EStop(engaged=True, seq=1, stamp_us=GOLDEN_STAMP_US))
+    ((msg, origin),) = rx.feed(*frames[0]).messages
+    assert msg.engaged and not origin.authentic  # anyone may stop the robot
+    assert not rx.feed(
+        *CODEC.encode(EStop(engaged=False, seq=2, stamp_us=GOLDEN_STAMP_US))[0]
+    ).messages
+
+
+def test_signed_golden_cycles_verify_with_the_key_only() -> None:
+    committed = json.loads(GOLDEN_CAN.read_text())
+    for name, msg in signed_goldens().items():
+        frames = [(int(fid, 16), bytes.fromhex(data)) for fid, data in committed[f"signed_{name}"]]
+        for key, verifies in ((GOLDEN_KEY, True), (None, False)):
+            rx = CycleReceiver(CODEC, Mac(key), nonces=lambda: [GOLDEN_NONCE])
+            for frame in frames[:-1]:
+                assert not rx.feed(*frame).messages
+            if not verifies:
+                with pytest.raises(BadMac):
+                    rx.feed(*frames[-1])
+                continue
+            ((decoded, origin),) = rx.feed(*frames[-1]).messages
+            assert type(decoded) is type(msg) and origin.nonce == GOLDEN_NONCE
+            assert origin.session == GOLDEN_CAN_SESSION

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import cantools
 from gesture_teleop.protocol import validation as v
-from gesture_teleop.protocol.can_codec import DBC_PATH, FRAME_NAMES
+from gesture_teleop.protocol.can_codec import AUTH_FRAME_NAMES, DBC_PATH, FRAME_NAMES
+from gesture_teleop.protocol.messages import PROTOCOL_VERSION
 
 DB = cantools.database.load_file(str(DBC_PATH))
 
@@ -44,7 +45,7 @@ EXPECTED_RANGES = {
 
 def test_every_frame_is_classic_with_crc_counter_and_cycle_time() -> None:
     names = {name for names in FRAME_NAMES.values() for name in names}
-    assert names == {m.name for m in DB.messages}
+    assert names | set(AUTH_FRAME_NAMES.values()) == {m.name for m in DB.messages}
     data_ids = set()
     for message in DB.messages:
         assert message.length == 8 and not message.is_extended_frame and not message.is_fd
@@ -73,3 +74,7 @@ def test_signal_ranges_equal_the_semantic_ranges() -> None:
                 bits = signal.length - (1 if signal.is_signed else 0)
                 assert high / signal.scale <= 2**bits - 1, signal.name
     assert seen == set(EXPECTED_RANGES)
+
+
+def test_the_dbc_carries_the_protocol_version() -> None:
+    assert DB.version == f"gesture-teleop {PROTOCOL_VERSION}"

@@ -1,112 +1,114 @@
-"""Freshness rules: stale, repeated and replayed counters are refused; restarts resync."""
+"""Freshness rules: stale and repeated counters are refused, restarts resync, and nothing
+depends on comparing clocks or on one session's stamps against another's."""
 
 from __future__ import annotations
 
 import pytest
 from gesture_teleop.protocol.errors import StaleCounter
-from gesture_teleop.protocol.freshness import RESYNC_FRAMES, E2EReceiver, SessionFreshness
-
-T0 = 1_765_000_000_000_000
+from gesture_teleop.protocol.freshness import (
+    RESYNC_FRAMES,
+    SESSIONS_KEPT,
+    E2EReceiver,
+    SessionFreshness,
+)
 
 
 def test_session_seq_must_advance_and_may_wrap() -> None:
     f = SessionFreshness()
-    f.accept(7, 1, T0)
-    f.accept(7, 2, T0 + 1)
+    f.accept(7, 1)
+    f.accept(7, 2)
     for stale in (2, 1, 0):
         with pytest.raises(StaleCounter):
-            f.accept(7, stale, T0 + 2)
-    f.accept(7, 5, T0 + 3)  # gaps are fine (lost messages)
+            f.accept(7, stale)
+    f.accept(7, 5)  # gaps are fine (lost messages)
     w = SessionFreshness()
-    w.accept(1, 2**32 - 1, T0)
-    w.accept(1, 0, T0 + 1)  # wraps
+    w.accept(1, 2**32 - 1)
+    w.accept(1, 0)  # wraps
 
 
-def test_restarted_sender_is_accepted_at_once_and_old_session_retired() -> None:
+def test_sessions_are_independent_so_no_sender_can_lock_another_out() -> None:
+    """The old rule retired a session as soon as another one was seen with a newer stamp:
+    one future-stamped datagram locked every later sender out. Now each session only has
+    to keep its own seq moving."""
     f = SessionFreshness()
-    f.accept(1, 100, T0)
-    f.accept(2, 0, T0 + 1_000_000)  # new run: seq restarted, newer stamp
+    f.accept(1, 100)
+    f.accept(666, 0)  # a forged/skewed sender appears
+    f.accept(1, 101)  # the live sender is not affected
+    f.accept(2, 0)  # a restarted sender starts at 0
+    f.accept(1, 102)
+    f.accept(2, 1)
     with pytest.raises(StaleCounter):
-        f.accept(1, 101, T0 + 2_000_000)  # the replaced session, even with a new stamp
-    f.accept(2, 1, T0 + 1_000_100)
+        f.accept(1, 100)  # a replay within a session is still refused
 
 
-def test_replay_of_an_unseen_session_with_old_stamps_is_refused() -> None:
+def test_the_number_of_sessions_remembered_is_bounded() -> None:
     f = SessionFreshness()
-    f.accept(1, 10, T0)
-    with pytest.raises(StaleCounter):
-        f.accept(99, 11, T0 - 5_000_000)
+    for session in range(1, SESSIONS_KEPT + 10):
+        f.accept(session, 5)
+    assert f.last(1) is None  # the least recently heard were forgotten
+    assert f.last(SESSIONS_KEPT + 9) == 5
 
 
-def _stream(rx: E2EReceiver, counters, stamp0: int, t0: float, step: float = 33.0):
+def _stream(rx: E2EReceiver, counters) -> list[bool]:
     results = []
-    for i, c in enumerate(counters):
-        now, stamp = t0 + i * step, (stamp0 + int(i * step)) % 65536
+    for c in counters:
         try:
-            rx.check(c % 16, stamp, now)
+            rx.check(c % 16)
         except StaleCounter:
             results.append(False)
         else:
-            rx.commit(c % 16, stamp, now)
+            rx.commit(c % 16)
             results.append(True)
     return results
 
 
 def test_e2e_accepts_in_order_and_small_gaps() -> None:
     rx = E2EReceiver()
-    assert _stream(rx, [0, 1, 2, 4, 7, 8], 1000, 0.0) == [True] * 6
+    assert _stream(rx, [0, 1, 2, 4, 7, 8]) == [True] * 6
 
 
-def test_e2e_refuses_repeats_and_old_stamps() -> None:
+def test_e2e_refuses_repeats_and_counters_out_of_the_window() -> None:
     rx = E2EReceiver()
-    rx.check(3, 1000, 0.0)
-    rx.commit(3, 1000, 0.0)
+    rx.check(3)
+    rx.commit(3)
     with pytest.raises(StaleCounter):
-        rx.check(3, 1000, 10.0)  # exact repeat
+        rx.check(3)  # exact repeat
     with pytest.raises(StaleCounter):
-        rx.check(4, 900, 10.0)  # counter fits, stamp older: a replay
-    with pytest.raises(StaleCounter):
-        rx.check(4, 1000 + 5000, 10.0)  # 5 s ahead of 10 ms of elapsed time
+        rx.check(12)  # too far ahead (or behind): an old frame
+
+
+def test_e2e_check_does_not_move_the_state_only_commit_does() -> None:
+    """A frame that passes the check but is never authenticated (forged) must not advance
+    the stream: the real sender's next frame still fits."""
+    rx = E2EReceiver()
+    assert _stream(rx, [5])
+    rx.check(6)  # a forged frame with the next counter: not committed
+    rx.check(6)  # the real one with the same counter still passes
+    rx.commit(6)
 
 
 def test_e2e_restart_resyncs_within_the_bound() -> None:
     rx = E2EReceiver()
-    assert all(_stream(rx, range(5, 12), 1000, 0.0))
-    # the sender restarts 300 ms later: counter 0.. again, stamps carry on
-    after = _stream(rx, range(0, 6), 1000 + 7 * 33 + 300, 7 * 33 + 300.0)
+    assert all(_stream(rx, range(5, 12)))
+    after = _stream(rx, range(0, 6))  # the sender restarted: counter 0.. again
     assert after[RESYNC_FRAMES - 1 :] == [True] * (6 - RESYNC_FRAMES + 1)
     assert not any(after[: RESYNC_FRAMES - 1])
 
 
-def test_e2e_replay_flood_cannot_hijack_a_live_stream() -> None:
+def test_e2e_single_replayed_frames_cannot_hijack_a_live_stream() -> None:
     rx = E2EReceiver()
-    captured = [(c % 16, (1000 + c * 33) % 65536) for c in range(40)]  # an old recording
-    live_stamp0 = 1000 + 60 * 33
+    recorded = [c % 16 for c in range(40)]
     accepted_live = 0
     for i in range(40):
-        now = 60 * 33 + i * 33.0
-        live = ((60 + i) % 16, (live_stamp0 + i * 33) % 65536)
+        live = (60 + i) % 16
         try:
-            rx.check(*live, now)
+            rx.check(live)
         except StaleCounter:
             continue
-        rx.commit(*live, now)
+        rx.commit(live)
         accepted_live += 1
-        for counter, stamp in captured:  # every recorded frame, in order, between two live ones
+        replayed = recorded[(7 * i) % 40]  # one old frame between two live ones
+        if (replayed - live) % 16 not in (1, 2, 3):
             with pytest.raises(StaleCounter):
-                rx.check(counter, stamp, now + 1)
+                rx.check(replayed)
     assert accepted_live == 40
-
-
-def test_e2e_after_a_long_silence_a_current_stamp_passes_at_once_an_old_one_does_not() -> None:
-    rx = E2EReceiver()
-    wall0 = 1_765_000_000_000
-    rx.check(5, wall0 % 65536, 0.0, wall0)
-    rx.commit(5, wall0 % 65536, 0.0)
-    later = 40_000.0  # 40 s of silence: the 16-bit stamp alone cannot tell old from new
-    wall = wall0 + 40_000
-    rx.check(9, wall % 65536, later, wall)  # a one-shot message stamped now: accepted
-    rx.commit(9, wall % 65536, later)
-    old_recording = (wall0 + 5_000) % 65536  # a frame recorded 35 s ago
-    with pytest.raises(StaleCounter):
-        rx.check(12, old_recording, later + 40_000.0, wall + 40_000)

@@ -10,17 +10,22 @@ import struct
 
 import pytest
 from gesture_teleop.protocol import lcmgen
+from gesture_teleop.protocol.authority import Mac
+from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.errors import Malformed, OutOfRange, UnknownType
-from gesture_teleop.protocol.lcm_codec import BINDINGS, LcmCodec
+from gesture_teleop.protocol.lcm_codec import BINDINGS, MAC_OFFSET, PAYLOAD_OFFSET, LcmCodec
 from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES, ArmTarget, BaseVelocity, Gripper
 from hypothesis import HealthCheck, given, settings
 
 from tests.unit.protocol.samples import (
+    GOLDEN_KEY,
     GOLDEN_LCM,
+    GOLDEN_NONCE,
     GOLDEN_SESSION,
     STRATEGIES,
     encode_goldens,
     golden_messages,
+    signed_goldens,
 )
 
 CODEC = LcmCodec(GOLDEN_SESSION)
@@ -88,15 +93,17 @@ def _patch_double(data: bytes, field_offset: int, value: float) -> bytes:
     return data[:field_offset] + struct.pack(">d", value) + data[field_offset + 8 :]
 
 
-# BaseVelocity layout: fingerprint 8 + header (8+8+8+1) + v at 33, omega at 41
+# BaseVelocity layout: fingerprint 8 + header (8+8+8+1+8+16) + v at 57, omega at 65
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 5.5, -1e9])
 def test_non_finite_or_out_of_range_values_are_rejected(value: float) -> None:
+    assert PAYLOAD_OFFSET == 57
     with pytest.raises(OutOfRange):
-        CODEC.decode(_patch_double(_good(), 33, value))
+        CODEC.decode(_patch_double(_good(), PAYLOAD_OFFSET, value))
 
 
 def test_bad_enum_and_negative_seq_are_rejected() -> None:
     wire = BINDINGS[ArmTarget].wire_type()
+    wire.header.mac = bytes(16)
     wire.mode = 9
     with pytest.raises(OutOfRange):
         CODEC.decode(wire.encode())
@@ -112,3 +119,44 @@ def test_encoder_refuses_what_a_receiver_would_reject() -> None:
         CODEC.encode(Gripper(opening=1.5))
     with pytest.raises(Malformed):
         CODEC.encode(dataclasses.replace(ArmTarget(), joint_positions=(0.0,) * 8))
+
+
+def test_the_mac_covers_channel_header_nonce_and_payload() -> None:
+    key = bytes(range(32))
+    signer = LcmCodec(GOLDEN_SESSION, Mac(key))
+    data = signer.encode(BaseVelocity(v=0.5, seq=3, stamp_us=10), nonce=0xC0FFEE)
+    frame = LcmCodec.unpack(data)
+    assert frame.nonce == 0xC0FFEE and frame.tag == data[MAC_OFFSET:PAYLOAD_OFFSET]
+    assert signer.verify(frame, "GT_BASE_VELOCITY")
+    assert not signer.verify(frame, "R2_BASE_VELOCITY")  # another robot's channel
+    assert not LcmCodec(mac=Mac(bytes(32))).verify(frame, "GT_BASE_VELOCITY")  # another key
+    assert not LcmCodec().verify(frame, "GT_BASE_VELOCITY")  # no key
+    for offset in (9, 20, 28, 33, 40, PAYLOAD_OFFSET, len(data) - 1):  # any byte changed
+        tampered = bytearray(data)
+        tampered[offset] ^= 0x01
+        try:
+            forged = LcmCodec.unpack(bytes(tampered))
+        except OutOfRange:
+            continue  # a payload bit that breaks a range is refused before the MAC
+        assert not signer.verify(forged, "GT_BASE_VELOCITY"), offset
+    # without a key the MAC is the empty-key HMAC: anyone can compute it (integrity only)
+    unkeyed = LcmCodec().encode(BaseVelocity(seq=1), nonce=5)
+    assert LcmCodec().verify(LcmCodec.unpack(unkeyed), "GT_BASE_VELOCITY")
+
+
+def test_a_nonce_outside_uint32_is_refused() -> None:
+    with pytest.raises(OutOfRange):
+        CODEC.encode(BaseVelocity(), nonce=-1)
+    with pytest.raises(OutOfRange):
+        CODEC.encode(BaseVelocity(), nonce=2**32)
+
+
+def test_signed_golden_vectors_verify_with_the_key_only() -> None:
+    committed = json.loads(GOLDEN_LCM.read_text())
+    keyed, unkeyed = LcmCodec(mac=Mac(GOLDEN_KEY)), LcmCodec()
+    for name, msg in signed_goldens().items():
+        frame = LcmCodec.unpack(bytes.fromhex(committed[f"signed_{name}"]))
+        assert frame.msg == msg and frame.nonce == GOLDEN_NONCE
+        assert frame.session == GOLDEN_SESSION
+        channel = channel_name(type(msg))
+        assert keyed.verify(frame, channel) and not unkeyed.verify(frame, channel)

@@ -166,7 +166,7 @@ def test_no_exception_escapes_poll_on_garbage() -> None:
         tx.publish_raw("GT_NOT_A_CHANNEL", b"\x00" * 40)
         tx.publish_raw("GT_BASE_VELOCITY", b"")
         assert rx.poll() == 0
-        assert dataclasses.astuple(rx.rejects) == (0, 0, 1, 1, 0)
+        assert dataclasses.astuple(rx.rejects) == (0, 0, 1, 1, 0, 0, 0, 0)
 
 
 def test_every_message_type_is_covered_by_the_samples() -> None:
