@@ -122,6 +122,8 @@ def load_key(path: str | Path) -> bytes:
         raise KeyFileError(f"key file {path}: {exc.strerror}") from None
     if len(key) != KEY_BYTES:
         raise KeyFileError(f"key file {path}: {len(key)} bytes, expected {KEY_BYTES}")
+    if not any(key):
+        raise KeyFileError(f"key file {path}: all zeros (create one: gesture-daemon keygen)")
     return key
 
 
@@ -157,6 +159,9 @@ class Mac:
     def __init__(self, key: bytes | None = None) -> None:
         if key is not None and len(key) != KEY_BYTES:
             raise KeyFileError(f"a key has {KEY_BYTES} bytes, not {len(key)}")
+        if key is not None and not any(key):
+            # HMAC pads keys with zeros: an all-zero key is the empty (public) key
+            raise KeyFileError("an all-zero key is no key at all")
         self.keyed = key is not None
         # hmac.new once, then copy(): the key schedule is not redone per message
         self._base = hmac.new(key or b"", digestmod=hashlib.sha256)

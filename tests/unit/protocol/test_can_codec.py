@@ -280,7 +280,7 @@ def test_forged_cycles_with_a_valid_crc_are_refused() -> None:
     forged = [BaseVelocity(v=0.8, seq=1, stamp_us=GOLDEN_STAMP_US)]
     for frames in (
         _cycle(forged, nonce=nonce),  # no key (the empty-key MAC)
-        _cycle(forged, mac=Mac(bytes(32)), nonce=nonce),  # another key
+        _cycle(forged, mac=Mac(bytes(range(1, 33))), nonce=nonce),  # another key
         _cycle(forged, mac=Mac(key), nonce=0x1111111D),  # an old nonce, same low bits
     ):
         assert not rx.feed(*frames[0]).messages
@@ -298,7 +298,7 @@ def test_forged_cycles_with_a_valid_crc_are_refused() -> None:
 
 
 def test_an_estop_engage_is_released_at_once_when_early_stop() -> None:
-    rx = CycleReceiver(CODEC, Mac(bytes(32)), early_stop=True)
+    rx = CycleReceiver(CODEC, Mac(bytes(range(1, 33))), early_stop=True)
     frames = CODEC.encode(EStop(engaged=True, seq=1, stamp_us=GOLDEN_STAMP_US))
     ((msg, origin),) = rx.feed(*frames[0]).messages
     assert msg.engaged and not origin.authentic  # anyone may stop the robot

@@ -129,7 +129,9 @@ def test_the_mac_covers_channel_header_nonce_and_payload() -> None:
     assert frame.nonce == 0xC0FFEE and frame.tag == data[MAC_OFFSET:PAYLOAD_OFFSET]
     assert signer.verify(frame, "GT_BASE_VELOCITY")
     assert not signer.verify(frame, "R2_BASE_VELOCITY")  # another robot's channel
-    assert not LcmCodec(mac=Mac(bytes(32))).verify(frame, "GT_BASE_VELOCITY")  # another key
+    assert not LcmCodec(mac=Mac(bytes(range(1, 33)))).verify(
+        frame, "GT_BASE_VELOCITY"
+    )  # another key
     assert not LcmCodec().verify(frame, "GT_BASE_VELOCITY")  # no key
     for offset in (9, 20, 28, 33, 40, PAYLOAD_OFFSET, len(data) - 1):  # any byte changed
         tampered = bytearray(data)
