@@ -5,7 +5,11 @@ watchdog, e-stop) and publishes RobotState back at a fixed rate.
 
 Snapshots: besides --snapshot-every, send the process SIGUSR1 (`kill -USR1 PID`)
 to write one PNG of the scene's fixed camera into --snapshot-dir at the next
-tick. SIGTERM / SIGINT stop it cleanly (exit status 0).
+tick. SIGUSR2 releases a latched e-stop locally (an operator at the robot; the lease
+holder must still send a zero/hold before anything moves). SIGTERM / SIGINT stop it
+cleanly (exit status 0). `--key-file` (or the systemd credential gesture-teleop.key)
+makes it verify every command's MAC; without one it warns that commands are not
+authenticated.
 """
 
 from __future__ import annotations
@@ -30,8 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gesture-sim",
         description="PyBullet endpoint: consumes teleop commands over LCM or CAN and emulates "
-        "the robot (speed/acceleration limits, watchdog, e-stop), publishing RobotState back. "
-        "SIGUSR1 writes a snapshot PNG; SIGTERM/SIGINT exit cleanly.",
+        "the robot (speed/acceleration limits, watchdog, e-stop, command authority), "
+        "publishing RobotState back. SIGUSR1 writes a snapshot PNG; SIGUSR2 releases a "
+        "latched e-stop locally; SIGTERM/SIGINT exit cleanly.",
         epilog="Default scenes: "
         + ", ".join(f"{robot} -> {scene}" for robot, scene in DEFAULT_SCENE.items())
         + ". See docs/SIM.md.",
@@ -129,8 +134,13 @@ def main(argv: list[str] | None = None) -> int:
         )
     except ValueError as exc:
         parser.error(str(exc))
+    from gesture_teleop.protocol.authority import NO_KEY_WARNING, KeyFileError
+
     try:
         transport = transport_from_args(args)
+    except KeyFileError as exc:
+        print(f"gesture-sim: {exc}", file=sys.stderr)
+        return 2
     except Exception as exc:
         log.error("cannot open the %s transport: %s", args.transport, exc)
         return 2
@@ -141,6 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGUSR1, lambda *_: endpoint.request_snapshot())
+        signal.signal(signal.SIGUSR2, lambda *_: endpoint.request_local_release())
         if args.pidfile:
             args.pidfile.write_text(f"{os.getpid()}\n")
         log.info(
@@ -152,7 +163,11 @@ def main(argv: list[str] | None = None) -> int:
             config.state_rate_hz,
             config.watchdog_ms,
         )
-        notifier.notify_ready(f"{config.robot} in {config.scene_name}")
+        status = f"{config.robot} in {config.scene_name}"
+        if not transport.keyed:
+            log.warning("%s", NO_KEY_WARNING)
+            status += f"; {NO_KEY_WARNING}"
+        notifier.notify_ready(status)
         stats = endpoint.run(on_tick=notifier.tick)
         notifier.stopping()
         log.info(

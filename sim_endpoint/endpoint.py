@@ -1,4 +1,12 @@
-"""The endpoint loop: transport in, watchdog and e-stop, robot, physics, state out.
+"""The endpoint loop: transport in, authority, watchdog and e-stop, robot, physics, state out.
+
+The endpoint decides who may command it (protocol/authority.py): it installs a
+`RobotAuthority` as its transport's gate, so a command reaches `handle` only if it echoes
+one of the nonces published in RobotState, carries a valid MAC, comes from the session
+that holds the control lease and, after a watchdog trip, an e-stop release or a lease
+change, only once that holder has sent a zero/hold. An e-stop engage is taken from
+anyone and latches; only the holder's authenticated reset or a local release
+(`release_estop_locally`, SIGUSR2 on gesture-sim) releases it.
 
 One control tick is one physics step (1/240 s). Each tick:
 
@@ -23,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gesture_teleop.protocol.authority import RobotAuthority
 from gesture_teleop.protocol.messages import (
     COMMAND_TYPES,
     ArmTarget,
@@ -30,6 +39,7 @@ from gesture_teleop.protocol.messages import (
     EStop,
     Gripper,
     HandJoints,
+    Heartbeat,
     Message,
     RejectCounters,
     RobotState,
@@ -116,10 +126,20 @@ class Endpoint:
         self._pending_receipts: list[float] = []
         self._stop = False
         self._snapshot_requested = False
+        self._local_release_requested = False
         self._next_snapshot = config.snapshot_every_s
         self._next_state = 1.0 / config.state_rate_hz
+        # the lease times out after the watchdog period: a silent holder loses the robot
+        # exactly when the robot stops on its own
+        self.authority = RobotAuthority(
+            keyed=bool(transport is not None and transport.keyed),
+            lease_timeout_s=config.watchdog_ms / 1000.0,
+            clock=lambda: self.world.sim_time,
+        )
         if transport is not None:
-            transport.subscribe(self.handle, COMMAND_TYPES)
+            transport.set_gate(self.authority)
+            # heartbeats go through the gate too: a STOPPING one releases the lease
+            transport.subscribe(self.handle, (*COMMAND_TYPES, Heartbeat))
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -131,7 +151,9 @@ class Endpoint:
         return self.watchdog.state(self.sim_time)
 
     def handle(self, msg: Message) -> None:
-        """Apply one accepted message (the transport has already rejected bad ones)."""
+        """Apply one accepted message (the transport and its gate have refused the rest)."""
+        if isinstance(msg, Heartbeat):
+            return  # the gate has seen it (lease release); nothing to actuate
         received = time.perf_counter()
         if msg.stamp_us > 0:
             self.stats.wire_latency_s.append(time.time() - msg.stamp_us * 1e-6)
@@ -143,10 +165,7 @@ class Endpoint:
                 self.estop.engage()
                 self.robot.emergency_stop()
             elif self.estop.engaged:
-                self.estop.release()
-                self.watchdog.reset()  # move again only on a fresh command
-                self.base_cmd = STOPPED
-                self.robot.hold()
+                self._release_estop("e-stop reset")
             return
         if self.estop.engaged:
             self.stats.ignored_safety += 1
@@ -171,6 +190,25 @@ class Endpoint:
         self.stats.applied += 1
         self._pending_receipts.append(received)
 
+    def _release_estop(self, reason: str) -> None:
+        self.estop.release()
+        self.watchdog.reset()  # move again only on a fresh command
+        self.base_cmd = STOPPED
+        self.robot.hold()
+        self.authority.require_zero(reason)  # ... and only after a zero/hold
+
+    def release_estop_locally(self) -> bool:
+        """Release a latched e-stop on the robot itself (an operator at the robot); the
+        holder must still send a zero/hold before anything moves. True if it was latched."""
+        if not self.estop.engaged:
+            return False
+        self._release_estop("local e-stop release")
+        return True
+
+    def request_local_release(self) -> None:
+        """From a signal handler: `release_estop_locally` at the next tick."""
+        self._local_release_requested = True
+
     def request_snapshot(self) -> None:
         self._snapshot_requested = True
 
@@ -180,6 +218,9 @@ class Endpoint:
     # -- one tick -------------------------------------------------------------------------------
 
     def tick(self) -> None:
+        if self._local_release_requested:
+            self._local_release_requested = False
+            self.release_estop_locally()
         wd = self.watchdog_state()
         if self.estop.engaged:
             pass  # emergency_stop() braked everything when it engaged; targets stay put
@@ -187,6 +228,7 @@ class Endpoint:
             self.robot.apply_base(self.base_cmd, self.dt)
         else:
             if self._was_ok:  # the watchdog has just tripped
+                self.authority.require_zero("watchdog trip")  # no resuming the held command
                 if self.config.watchdog_stop == "brake":
                     self.robot.emergency_stop()  # deadman: base stops now, arms hold
                 else:
@@ -212,18 +254,20 @@ class Endpoint:
     def publish_state(self) -> RobotState:
         self._state_seq += 1
         rejects = self.transport.rejects if self.transport is not None else RejectCounters()
+        authority = self.authority.state(self.sim_time)
         state = build_state(
             self.robot.read_state(),
             watchdog=self.watchdog_state(),
             estop_engaged=self.estop.engaged,
             task_success=self.world.task_success(),
             rejected=rejects,
+            authority=authority,
             seq=self._state_seq,
             stamp_us=time.time_ns() // 1000,
         )
         self.last_state = state
         if self.transport is not None:
-            self.transport.publish(state)
+            self.transport.publish(state, nonce=authority.nonce)
         self.stats.states_published += 1
         return state
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from gesture_teleop.protocol.authority import AuthorityState
 from gesture_teleop.protocol.messages import (
     MAX_HAND_CHANNELS,
     MAX_STATE_JOINTS,
@@ -26,9 +27,13 @@ def build_state(
     estop_engaged: bool,
     task_success: bool,
     rejected: RejectCounters,
+    authority: AuthorityState | None = None,
     seq: int,
     stamp_us: int,
 ) -> RobotState:
+    authority = authority or AuthorityState(
+        nonce=0, lease_holder=0, awaiting_zero=False, keyed=False
+    )
     return RobotState(
         base_x=readout.base_x,
         base_y=readout.base_y,
@@ -44,6 +49,10 @@ def build_state(
         ik_clamped=readout.ik_clamped,
         task_success=task_success,
         rejected=rejected,
+        nonce=authority.nonce,
+        lease_holder=authority.lease_holder,
+        awaiting_zero=authority.awaiting_zero,
+        keyed=authority.keyed,
         seq=seq & 0xFFFFFFFF,
         stamp_us=stamp_us,
     )
