@@ -59,6 +59,9 @@ class TransportConfig:
     can_interface: str = "socketcan"
     can_channel: str = "can0"
     channel_prefix: str = ""  # empty: the protocol's default prefix
+    # 32-byte key that signs every message (`gesture-daemon keygen`); empty: the systemd
+    # credential gesture-teleop.key when the unit provides it, else none (NOT authenticated)
+    key_file: str = ""
 
     def __post_init__(self) -> None:
         _require(self.name in TRANSPORTS, "transport.name", f"must be one of {TRANSPORTS}")

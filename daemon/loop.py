@@ -17,6 +17,12 @@ latency) unless the previous new set went out less than 0.8 periods ago; with no
 the last commands are repeated while they are younger than ``frame_timeout_s``, and after
 that the policy's stop (zero velocity, valid; targets held) is sent and the daemon
 reports DEGRADED. A Heartbeat goes out at ``heartbeat_rate_hz``.
+
+Authority (daemon/robotlink.py, protocol/authority.py): the policy's commands go out only
+while the robot says this session holds the control lease and is armed. With no robot
+heard (so no nonce to echo), another operator in control, or the robot awaiting a
+zero/hold (after a watchdog trip, an e-stop reset or a lease change), the loop sends the
+policy's stop instead, which also releases the clutch: motion needs a fresh engagement.
 """
 
 from __future__ import annotations
@@ -33,12 +39,16 @@ from gesture_teleop.daemon.feeds import Feed, wall_us
 from gesture_teleop.daemon.perception.types import Frame, Observation
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
+from gesture_teleop.daemon.robotlink import STATUS_TEXT, RobotLink
 from gesture_teleop.daemon.stats import LoopStats
 from gesture_teleop.daemon.worker import Done, PerceptionWorker
+from gesture_teleop.protocol.authority import NO_KEY_WARNING
 from gesture_teleop.protocol.messages import (
     DaemonState,
     EStopReason,
     Heartbeat,
+    LinkStatus,
+    ModelVariant,
     ProfileId,
     TeleopMode,
 )
@@ -98,6 +108,13 @@ class Snapshot:
     camera_ok: bool
     dropped_frames: int
     errors: int
+    link: LinkStatus = LinkStatus.NO_ROBOT
+    keyed: bool = False
+    model_variant: ModelVariant = ModelVariant.UNKNOWN
+
+    @property
+    def link_text(self) -> str:
+        return STATUS_TEXT[self.link]
 
     def heartbeat(self) -> Heartbeat:
         """The wire form, clamped to the protocol's ranges (an as-fast-as-possible replay
@@ -121,15 +138,21 @@ class Snapshot:
             camera_ok=self.camera_ok,
             dropped_frames=min(self.dropped_frames, UINT32_MAX),
             errors=min(self.errors, UINT32_MAX),
+            link=self.link,
+            keyed=self.keyed,
+            model_variant=self.model_variant,
         )
 
     def status_line(self) -> str:
-        return (
+        line = (
             f"{self.state.name.lower()} {self.profile_name} mode={self.mode.name.lower()} "
             f"fps={self.fps:.1f} latency={self.latency_ms:.0f}ms track={self.track_ms:.0f}ms "
             f"hands={self.hands_tracked} camera={'ok' if self.camera_ok else 'FAULT'} "
-            f"dropped={self.dropped_frames} errors={self.errors}"
+            f"dropped={self.dropped_frames} errors={self.errors} robot={self.link_text}"
         )
+        if self.link is LinkStatus.NO_ROBOT:
+            line += " (holds only)"
+        return line if self.keyed else f"{line} | {NO_KEY_WARNING}"
 
 
 class _NullFlags:
@@ -177,6 +200,8 @@ class TeleopLoop:
         stall_after_s: float | None = None,
         ready_timeout_s: float = 5.0,
         threaded_perception: bool = False,
+        link: RobotLink | None = None,
+        model_variant: ModelVariant = ModelVariant.UNKNOWN,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.feed = feed
@@ -194,6 +219,11 @@ class TeleopLoop:
         self.stall_after_s = stall_after_s
         self.ready_timeout_s = ready_timeout_s
         self.clock = clock
+        # None: no robot link (tests and tools that look at the daemon's own output); the
+        # service always has one, and then only the lease holder's commands go out
+        self.link = link
+        self.model_variant = model_variant
+        self._link_status: LinkStatus | None = None
         self.stats = LoopStats()
         self.state = DaemonState.STARTING
         self.mode = TeleopMode.IDLE
@@ -298,6 +328,32 @@ class TeleopLoop:
             and self.feed.camera_ok
         )
 
+    def link_status(self, now: float) -> LinkStatus:
+        """HOLDER when there is no link (nothing to ask), else what the robot says."""
+        return LinkStatus.HOLDER if self.link is None else self.link.status()
+
+    def _authorised(self, now: float) -> bool:
+        """May the policy's commands go out? Logs every change of the link's status."""
+        status = self.link_status(now)
+        if status is not self._link_status:
+            self._log_link(status)
+            self._link_status = status
+        return status is LinkStatus.HOLDER
+
+    def _log_link(self, status: LinkStatus) -> None:
+        if self.link is None:
+            return
+        text = {
+            LinkStatus.NO_ROBOT: "no robot heard (no nonce): sending holds only",
+            LinkStatus.HOLDER: "this daemon holds the control lease",
+            LinkStatus.FREE: "the robot's lease is free: taking it with a hold",
+            LinkStatus.OTHER_OPERATOR: "another operator has control: sending holds only",
+            LinkStatus.AWAITING_ZERO: "the robot awaits a zero/hold: clutch released, "
+            "the next motion needs a fresh engagement",
+        }[status]
+        level = logging.INFO if status in (LinkStatus.HOLDER, LinkStatus.FREE) else logging.WARNING
+        log.log(level, "robot link: %s", text)
+
     def snapshot(self, now: float) -> Snapshot:
         stats = self.stats
         return Snapshot(
@@ -314,6 +370,9 @@ class TeleopLoop:
             camera_ok=self.fresh(now),
             dropped_frames=self.feed.dropped,
             errors=self.errors + self.feed.errors + self.publisher.errors,
+            link=self.link_status(now),
+            keyed=self.publisher.transport.keyed,
+            model_variant=self.model_variant,
         )
 
     def policy_time(self, now: float) -> float:
@@ -349,6 +408,8 @@ class TeleopLoop:
         last_fresh = -math.inf
         stall_at = None if self.stall_after_s is None else now + self.stall_after_s
         while not self.flags.stop_requested:
+            if self.link is not None:
+                self.link.poll()
             if self.flags.take_reload() and self.on_reload is not None:
                 self.on_reload(self)
             engage, reset = self.flags.take_estop()
@@ -392,11 +453,14 @@ class TeleopLoop:
                     pending and now >= last_fresh + EARLY_FRACTION * period
                 )
             if due:
-                if fresh and self._last_commands is not None:
+                authorised = self._authorised(now)
+                if fresh and authorised and self._last_commands is not None:
                     self._send(self._last_commands, self._last_stamp_us, first=pending)
                 else:
                     stop = self.policy.stop(self.policy_time(now))
                     self.mode = stop.mode.mode
+                    if not authorised:  # what a later repeat sends: never older motion
+                        self._last_commands, self._last_stamp_us = stop, wall_us()
                     self._send(stop, wall_us())
                 last_publish = now
                 if pending:

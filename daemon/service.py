@@ -27,15 +27,23 @@ from gesture_teleop.daemon.logsetup import set_level, setup_logging
 from gesture_teleop.daemon.loop import TeleopLoop
 from gesture_teleop.daemon.policy.base import TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
+from gesture_teleop.daemon.robotlink import RobotLink
 from gesture_teleop.daemon.signals import SignalFlags
 from gesture_teleop.daemon.systemd import Notifier
-from gesture_teleop.protocol.messages import ProfileId
+from gesture_teleop.protocol.authority import (
+    NO_KEY_WARNING,
+    KeyFileError,
+    load_key,
+    resolve_key_file,
+)
+from gesture_teleop.protocol.messages import ModelVariant, ProfileId
 
 log = logging.getLogger("gesture_teleop.daemon")
 
 #: Test-only hook (documented in docs/SERVICE.md): stall the main loop after this many
 #: seconds, so a test can check that the systemd watchdog pings stop.
 STALL_ENV = "GESTURE_TELEOP_TEST_STALL_AFTER_S"
+MODEL_VARIANTS = {"full": ModelVariant.FULL, "lite": ModelVariant.LITE}
 
 
 def profile_id(policy: TeleopPolicy) -> ProfileId:
@@ -99,11 +107,24 @@ def build_feed(config: DaemonConfig) -> Feed:
     return PacedFeed(source, retryable, speed=config.source.replay_speed)
 
 
+def load_transport_key(config: DaemonConfig, environ: Mapping[str, str]) -> bytes | None:
+    """The configured key (or the systemd credential), or None; a ConfigError naming
+    transport.key_file when the file cannot be used."""
+    path = resolve_key_file(config.transport.key_file or None, environ)
+    if path is None:
+        return None
+    try:
+        return load_key(path)
+    except KeyFileError as exc:
+        raise ConfigError("transport.key_file", str(exc)) from None
+
+
 def check_config(config_path: str | None, flags: Layer) -> int:
     """`--check-config`: everything `run` validates before it opens the transport."""
     try:
         config = load_config(config_path, flags)
         build_policy_checked(config)
+        load_transport_key(config, os.environ)
     except ConfigError as exc:
         print(f"gesture-daemon: {exc}", file=sys.stderr)
         return 2
@@ -145,6 +166,7 @@ def _run(
     from gesture_teleop.protocol.transports import open_transport
 
     policy = build_policy_checked(config)
+    key = load_transport_key(config, environ)
     feed = build_feed(config)
     notifier = Notifier(environ)
     log.info("config: %s", config.path or "(defaults, no file)")
@@ -168,8 +190,12 @@ def _run(
             log.info("stopped during start-up")
             return 0
         # Nothing has been sent until here.
-        transport = open_transport(config.transport.name, **config.transport_options())
+        transport = open_transport(config.transport.name, key=key, **config.transport_options())
         closers.append(transport.close)
+        if key is None:
+            log.warning("%s", NO_KEY_WARNING)
+        # RobotState in: the nonce to echo, the lease, the robot's state (daemon/robotlink.py)
+        link = RobotLink(transport)
         preview = None
         if config.preview.port:
             from gesture_teleop.daemon.preview.overlay import menu_buttons
@@ -186,7 +212,7 @@ def _run(
             feed,
             perceive,
             policy,
-            Publisher(transport),
+            Publisher(transport, link),
             settings,
             profile=profile_id(policy),
             profile_name=config.policy.profile,
@@ -200,6 +226,8 @@ def _run(
             # live and paced sources keep the command rate while a slow frame is tracked;
             # an as-fast-as-possible replay stays strictly one command set per frame
             threaded_perception=not settings.as_fast_as_possible,
+            link=link,
+            model_variant=MODEL_VARIANTS.get(config.perception.model_variant, ModelVariant.UNKNOWN),
         )
         log.info(
             "running: source=%s profile=%s transport=%s rate=%.0f Hz",

@@ -20,6 +20,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "can_interface": ("transport", "can_interface"),
     "can_channel": ("transport", "can_channel"),
     "channel_prefix": ("transport", "channel_prefix"),
+    "key_file": ("transport", "key_file"),
     "source": ("source", "spec"),
     "width": ("source", "width"),
     "height": ("source", "height"),

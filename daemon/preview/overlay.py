@@ -151,10 +151,13 @@ def draw_overlay(
         draw_menu(img, buttons, commands)
     draw_hands(img, obs)
     camera = "camera ok" if status.camera_ok else "CAMERA FAULT"
+    robot = getattr(status, "link_text", "unknown")
+    key = "" if getattr(status, "keyed", False) else "  NO KEY: not authenticated"
     header = [
         f"{status.profile_name}  mode={commands.mode.mode.name}  {status.state.name}",
         f"fps {status.fps:.1f}  latency {status.latency_ms:.0f} ms  track {status.track_ms:.0f} ms"
         f"  {camera}",
+        f"robot: {robot}{key}",
     ]
     # Bottom-left panel: the stretch menu buttons sit along the top and bottom-right.
     lines = command_lines(commands)

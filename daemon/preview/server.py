@@ -123,6 +123,8 @@ class PreviewServer:
             "track_ms": round(status.track_ms, 2),
             "classify_ms": round(status.classify_ms, 3),
             "camera_ok": status.camera_ok,
+            "robot": getattr(status, "link_text", "unknown"),
+            "authenticated": bool(getattr(status, "keyed", False)),
             "dropped_frames": status.dropped_frames,
             "errors": status.errors,
             "hands": hands,

@@ -14,6 +14,7 @@ from gesture_teleop.protocol.messages import (
     EStop,
     EStopReason,
     Heartbeat,
+    LinkStatus,
     ModeState,
     TeleopMode,
 )
@@ -140,13 +141,22 @@ def test_missing_camera_keeps_running_degraded(start_daemon) -> None:
 
 
 def test_finite_trace_ends_with_stop_and_exit_0(start_daemon, husky_trace: Path) -> None:
-    daemon = start_daemon("--source", str(husky_trace), "--as-fast-as-possible", notify=False)
+    """No robot on this bus (an LCM log file): nobody publishes a nonce, so the rising
+    fist must not turn into motion. The daemon sends holds only, says so in its heartbeat,
+    STATUS= and log, and warns that it has no key."""
+    daemon = start_daemon("--source", str(husky_trace), "--as-fast-as-possible")
     _, err = daemon.proc.communicate(timeout=30)
     assert daemon.proc.returncode == 0, err
     base = daemon.messages(BaseVelocity)
     assert len(base) == 90 + 3  # one per frame, then the stop repeats
-    assert max(b.v for b in base) > 0.05  # the rising left fist drove the base
+    assert all(b.valid and b.v == 0.0 and b.omega == 0.0 for b in base)  # holds only
     assert base[-1].v == 0.0 and base[-1].valid
+    beats = daemon.messages(Heartbeat)
+    assert beats and all(b.link == LinkStatus.NO_ROBOT and not b.keyed for b in beats)
+    status = daemon.notify.texts("STATUS=")
+    assert any("robot=no robot heard (holds only)" in s and "NO KEY" in s for s in status)
+    assert "no robot heard (no nonce): sending holds only" in err
+    assert "NO KEY: commands are not authenticated" in err
 
 
 def test_sigusr1_latches_estop_until_sigusr2(start_daemon, husky_trace) -> None:
@@ -160,7 +170,11 @@ def test_sigusr1_latches_estop_until_sigusr2(start_daemon, husky_trace) -> None:
     assert code == 0, err
     stops = daemon.messages(EStop)
     assert stops[0].engaged and stops[0].reason == EStopReason.SIGNAL
+    # repeated with every command set while engaged (0.6 s at 30 Hz), not sent once
+    engaged = [s for s in stops if s.engaged]
+    assert len(engaged) >= 10 and all(s.reason == EStopReason.SIGNAL for s in engaged)
     assert any(not s.engaged for s in stops)
+    assert not stops[-1].engaged  # nothing engaged after the reset
     modes = [m.mode for m in daemon.messages(ModeState)]
     assert TeleopMode.ESTOP in modes
     assert "e-stop engaged by signal" in err and "e-stop reset by signal" in err

@@ -1,0 +1,138 @@
+"""The daemon's view of the robot: what its RobotState says, and when it was heard.
+
+`RobotLink` subscribes to RobotState on the daemon's transport and answers, at any time:
+the latest state and its age, the nonce to echo (0 when none was heard recently), whether
+this session holds the control lease, whether another operator has it, whether the robot
+waits for a zero/hold, and a short status. It holds no policy: the loop decides what to
+send from it (daemon/loop.py), the preview draws it, and later workstreams seed held arm
+targets from `latest.joint_positions`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from gesture_teleop.protocol.messages import LinkStatus, RobotState
+from gesture_teleop.protocol.transports.base import Transport
+
+#: A nonce older than this is not echoed (the robot accepts one for about 1 s after it
+#: replaced it, protocol/authority.py NONCE_WINDOW_S): the daemon then sends holds only.
+STALE_AFTER_S = 0.5
+
+STATUS_TEXT = {
+    LinkStatus.NO_ROBOT: "no robot heard",
+    LinkStatus.HOLDER: "holder",
+    LinkStatus.FREE: "lease free",
+    LinkStatus.OTHER_OPERATOR: "another operator has control",
+    LinkStatus.AWAITING_ZERO: "robot awaiting zero",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class LinkView:
+    """One consistent reading of the link (for the heartbeat, STATUS= and the preview)."""
+
+    status: LinkStatus
+    nonce: int  # what the next command echoes (0: none)
+    state: RobotState | None  # the latest RobotState, however old
+    age_s: float | None  # since it was heard; None: never
+    robot_keyed: bool | None  # the robot checks MACs with a key (None: not heard)
+
+    @property
+    def text(self) -> str:
+        return STATUS_TEXT[self.status]
+
+    @property
+    def commands_obeyed(self) -> bool:
+        """The robot takes this daemon's motion commands (it holds the lease, armed)."""
+        return self.status is LinkStatus.HOLDER
+
+
+class RobotLink:
+    """RobotState in. `session` is what this daemon's transport puts in its messages."""
+
+    def __init__(
+        self,
+        transport: Transport,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        stale_after_s: float = STALE_AFTER_S,
+    ) -> None:
+        self.transport = transport
+        self.clock = clock
+        self.stale_after_s = stale_after_s
+        self._latest: RobotState | None = None
+        self._heard_at: float | None = None
+        self.states_heard = 0
+        transport.subscribe(self._on_state, (RobotState,))
+
+    def _on_state(self, msg: RobotState) -> None:
+        self._latest = msg
+        self._heard_at = self.clock()
+        self.states_heard += 1
+
+    def poll(self) -> None:
+        """Take in what the transport has received (non-blocking)."""
+        self.transport.poll(0.0)
+
+    @property
+    def session(self) -> int:
+        return self.transport.session
+
+    @property
+    def latest(self) -> RobotState | None:
+        return self._latest
+
+    @property
+    def heard_at(self) -> float | None:
+        """`clock()` time the latest RobotState arrived; None: never."""
+        return self._heard_at
+
+    def age(self, now: float | None = None) -> float | None:
+        if self._heard_at is None:
+            return None
+        return (self.clock() if now is None else now) - self._heard_at
+
+    def heard(self, now: float | None = None) -> bool:
+        """A RobotState arrived within `stale_after_s`."""
+        age = self.age(now)
+        return age is not None and age <= self.stale_after_s
+
+    def nonce(self, now: float | None = None) -> int:
+        """The nonce to echo: the latest one if it is recent, else 0 (none)."""
+        return self._latest.nonce if self.heard(now) and self._latest is not None else 0
+
+    def holds_lease(self, now: float | None = None) -> bool:
+        state = self._latest
+        return self.heard(now) and state is not None and state.lease_holder == self.session
+
+    def other_operator(self, now: float | None = None) -> bool:
+        state = self._latest
+        return self.heard(now) and state is not None and state.lease_holder not in (0, self.session)
+
+    def awaiting_zero(self, now: float | None = None) -> bool:
+        """This daemon holds the lease and the robot waits for its zero/hold."""
+        return self.holds_lease(now) and bool(self._latest and self._latest.awaiting_zero)
+
+    def status(self, now: float | None = None) -> LinkStatus:
+        now = self.clock() if now is None else now
+        if not self.heard(now):
+            return LinkStatus.NO_ROBOT
+        if self.other_operator(now):
+            return LinkStatus.OTHER_OPERATOR
+        if not self.holds_lease(now):
+            return LinkStatus.FREE
+        return LinkStatus.AWAITING_ZERO if self.awaiting_zero(now) else LinkStatus.HOLDER
+
+    def view(self, now: float | None = None) -> LinkView:
+        now = self.clock() if now is None else now
+        state = self._latest
+        return LinkView(
+            status=self.status(now),
+            nonce=self.nonce(now),
+            state=state,
+            age_s=self.age(now),
+            robot_keyed=None if state is None else state.keyed,
+        )
