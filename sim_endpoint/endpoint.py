@@ -23,6 +23,7 @@ tick k: the command-to-actuation delay is at most one tick.
 
 from __future__ import annotations
 
+import logging
 import math
 import statistics
 import time
@@ -56,6 +57,7 @@ from gesture_teleop.sim_endpoint.watchdog import EStopLatch, Watchdog
 from gesture_teleop.sim_endpoint.world import World
 
 STOPPED = BaseVelocity(v=0.0, omega=0.0)
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -66,6 +68,7 @@ class EndpointStats:
     ignored_safety: int = 0  # dropped because the e-stop or watchdog holds the robot
     overruns: int = 0  # realtime ticks that finished late by > 100 ms (clock re-anchored)
     states_published: int = 0
+    publish_errors: int = 0  # RobotState that could not be sent (the robot goes on)
     snapshots: list[Path] = field(default_factory=list)
     # receive -> actuated by a physics step, wall seconds (the last 10000 commands)
     apply_latency_s: deque = field(default_factory=lambda: deque(maxlen=10000))
@@ -267,7 +270,15 @@ class Endpoint:
         )
         self.last_state = state
         if self.transport is not None:
-            self.transport.publish(state, nonce=authority.nonce)
+            try:
+                self.transport.publish(state, nonce=authority.nonce)
+            except OSError as exc:  # no route / a full buffer / bus-off: keep controlling
+                self.stats.publish_errors += 1
+                if self.stats.publish_errors in (1, 100) or self.stats.publish_errors % 1000 == 0:
+                    log.warning(
+                        "RobotState not sent (%d so far): %s", self.stats.publish_errors, exc
+                    )
+                return state
         self.stats.states_published += 1
         return state
 

@@ -54,6 +54,17 @@ def long_drive_trace(husky_reel, hil_dir) -> Path:
 
 
 @pytest.fixture(scope="session")
+def pulsed_drive_trace(husky_reel, hil_dir) -> Path:
+    """The husky reel's left fist (onset, moved up, held 3 s), then no hand for 1 s, ten
+    times over: an operator who engages again and again (a fresh onset every 4.x s)."""
+    _, truth = husky_reel
+    hold = inputs.hold_frame(truth, "left_fist", 2.5)
+    gone = round(3.9 * 30)
+    frames = [*[*range(hold), *[hold] * 90, *[gone] * 30] * 10]
+    return inputs.write_trace(truth, frames, hil_dir / "pulsed_drive.jsonl")
+
+
+@pytest.fixture(scope="session")
 def short_drive_trace(husky_reel, hil_dir) -> Path:
     """The husky reel with the forward hold cut to 0.5 s (so the Husky stops well before the
     floor scene's stand): fist drive, no hand, right palm, right fist (gripper closes)."""

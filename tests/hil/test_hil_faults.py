@@ -81,8 +81,11 @@ def test_kill_9_daemon_mid_drive_stops_the_base(chain, long_drive_trace):
     assert all(s["watchdog"] == "TRIPPED" for s in rest)
 
 
-def test_endpoint_killed_and_restarted_resumes_on_fresh_commands(chain, long_drive_trace):
-    bus, daemon = start_driving(chain, long_drive_trace)
+def test_endpoint_killed_and_restarted_resumes_on_fresh_commands(chain, pulsed_drive_trace):
+    """A new endpoint process is a new robot: it publishes its own nonces and waits for a
+    zero first, so the daemon's held command from before does not drive it; the daemon
+    releases its clutch, and the robot drives again on the operator's next engagement."""
+    bus, daemon = start_driving(chain, pulsed_drive_trace)
     daemon_pid = daemon.pid
     sim1 = chain.processes[1]
     sim1.signal(signal.SIGKILL)
@@ -97,7 +100,7 @@ def test_endpoint_killed_and_restarted_resumes_on_fresh_commands(chain, long_dri
         return any(s["base_v"] > DRIVING_V for s in after(states_of(records), restarted))
 
     chain.wait_for(bus, sim2_driving, 60, "the restarted endpoint driving", watch=[daemon])
-    time.sleep(0.5)
+    time.sleep(1.0)
     records = read_jsonl(bus)
     assert daemon.alive() and daemon.pid == daemon_pid  # the very same daemon process
 
@@ -115,12 +118,21 @@ def test_endpoint_killed_and_restarted_resumes_on_fresh_commands(chain, long_dri
     # what the new endpoint moves on: commands captured after it started, never older ones
     assert fresh and all(c["stamp_us"] * 1e-6 > restarted - 0.3 for c in fresh)
     assert fresh[0]["seq"] > before(commands, killed)[-1]["seq"]  # the same stream, going on
+    # the first motion of the new robot follows a disengagement and a fresh engagement
+    first_move = moving[0]["recv_wall"]
+    modes = [
+        m for m in after(of_type(records, "ModeState"), restarted) if m["recv_wall"] < first_move
+    ]
+    released = [i for i, m in enumerate(modes) if m["subsystems"] == 0]
+    assert released and any(m["subsystems"] != 0 for m in modes[released[0] :])
+    first_state = new_states[0]
+    assert first_state["awaiting_zero"] and first_state["lease_holder"] == 0
     drive = drive_of(new_states)
     print(
         f"\nHIL endpoint restart: daemon pid {daemon_pid} kept running, {len(beats)} heartbeats"
         f" after the kill (max gap {max(gaps):.2f} s); new endpoint moving "
-        f"{moving[0]['stamp_us'] * 1e-6 - restarted:.2f} s after its start, drove "
-        f"{fmt(drive.along)} m"
+        f"{moving[0]['stamp_us'] * 1e-6 - restarted:.2f} s after its start (after a fresh "
+        f"engagement), drove {fmt(drive.along)} m"
     )
     assert drive.along > 0.2 and abs(drive.lateral) < 0.02
     daemon.signal(signal.SIGTERM)
@@ -173,7 +185,13 @@ def test_flood_of_bad_frames_changes_nothing(chain, short_drive_trace):
         f"flooded, peak v {fmt(drive_a.peak_v)} vs {fmt(drive_b.peak_v)} m/s, gripper "
         f"{last_a['gripper_opening']:.3f} vs {last_b['gripper_opening']:.3f}"
     )
-    assert sum(rejected_a.values()) == 0
+    # the clean run refuses nothing but the daemon's holds sent before it heard the first
+    # nonce (bad_mac, all of them before the robot first names the daemon as its holder)
+    assert {k: v for k, v in rejected_a.items() if k != "bad_mac"} == dict.fromkeys(
+        (k for k in rejected_a if k != "bad_mac"), 0
+    )
+    held = next(s for s in states_of(clean) if s["lease_holder"])
+    assert rejected_a["bad_mac"] == held["rejected"]["bad_mac"] <= 60, rejected_a
     assert summary["sent"] > 1000, summary
     assert sum(rejected_b.values()) > 300, rejected_b  # the endpoint saw and refused them
     assert drive_a.along > 0.2  # the clean run really drove

@@ -23,6 +23,12 @@ Bad input for rejection tests (LCM and inproc transports, which can send raw byt
 * ``{"replay": "BaseVelocity"}``: the exact bytes of the first message of that type this
   sender published (a replayed frame).
 
+Every message echoes the nonce of the latest RobotState heard (as a daemon does; 0 before
+the first one), signed with ``--key-file`` if given: a robot takes commands only from the
+lease holder with a current nonce, and only after a zero/hold (protocol/authority.py), so
+a script that moves something starts with a stop. ``"nonce": N`` in an entry forces that
+nonce (forged or stale input).
+
 CLI (one process sends the script and, optionally, records every RobotState)::
 
     python -m tests.support.script_sender --transport lcm --lcm-url URL SCRIPT.json \
@@ -70,7 +76,7 @@ class Script:
         for seg in data["segments"]:
             for m in seg.get("messages", []):
                 if not is_raw(m):
-                    message_from_dict(m)  # validate early
+                    message_from_dict({k: v for k, v in m.items() if k != "nonce"})
             segments.append(
                 Segment(
                     float(seg["duration"]), tuple(seg.get("messages", [])), bool(seg.get("once"))
@@ -104,27 +110,32 @@ class Stamper:
 
 
 class RawSender:
-    """Raw-byte sends for the bad-input entries, encoded with the transport's own session."""
+    """Raw-byte sends for the bad-input entries, encoded with the transport's own session
+    and key."""
 
-    def __init__(self, transport) -> None:
+    def __init__(self, transport, nonce: Callable[[], int] = lambda: 0) -> None:
         from gesture_teleop.protocol.channels import channel_name
         from gesture_teleop.protocol.lcm_codec import LcmCodec
 
         session = getattr(transport, "session", None)
         if session is None:
             session = getattr(getattr(transport, "_codec", None), "session", None)
-        if session is None or not hasattr(transport, "publish_raw"):
+        if transport.name not in ("lcm", "inproc") or session is None:
             raise TypeError(f"{transport.name}: raw frames need the LCM encoding (lcm, inproc)")
         self.transport = transport
-        self.codec = LcmCodec(session)
+        self.codec = LcmCodec(session, getattr(transport, "mac", None))
+        self.nonce = nonce
         self.channel_name = channel_name
         self.first_frames: dict[str, bytes] = {}
 
     def channel(self, type_name: str) -> str:
         return self.channel_name(MESSAGE_TYPES[type_name], self.transport.channel_prefix)
 
-    def record(self, msg: M.Message) -> None:
-        self.first_frames.setdefault(type(msg).__name__, self.codec.encode(msg))
+    def record(self, msg: M.Message, nonce: int) -> None:
+        name = type(msg).__name__
+        if name not in self.first_frames:
+            channel = self.channel(name)
+            self.first_frames[name] = self.codec.encode(msg, nonce=nonce, channel=channel)
 
     def send(self, entry: dict[str, Any], stamper: Stamper) -> None:
         if "raw_hex" in entry:
@@ -132,8 +143,10 @@ class RawSender:
                 self.channel(entry["channel_of"]), bytes.fromhex(entry["raw_hex"])
             )
         elif "encode" in entry:
-            data = self.codec.encode(stamper.stamp(entry["encode"]))
-            self.transport.publish_raw(self.channel(entry["channel_of"]), data)
+            channel = self.channel(entry["channel_of"])
+            msg = stamper.stamp(entry["encode"])
+            data = self.codec.encode(msg, nonce=self.nonce(), channel=channel)
+            self.transport.publish_raw(channel, data)
         elif "replay" in entry:
             self.transport.publish_raw(
                 self.channel(entry["replay"]), self.first_frames[entry["replay"]]
@@ -169,9 +182,11 @@ def run_script(
     *,
     on_tick: Callable[[], None] | None = None,
     log: Callable[[M.Message], None] | None = None,
+    nonce: Callable[[], int] = lambda: 0,
 ) -> int:
-    """Publish `script` on `transport` in wall time; poll the transport between ticks
-    (so subscribers such as a `StateRecorder` keep receiving). Returns messages sent."""
+    """Publish `script` on `transport` in wall time, echoing `nonce()`; poll the transport
+    between ticks (so subscribers such as a `StateRecorder` keep receiving). Returns
+    messages sent."""
     stamper = Stamper()
     raw: RawSender | None = None
     raw_capable = True
@@ -186,7 +201,7 @@ def run_script(
                 for data in seg.messages:
                     if raw is None and raw_capable:
                         try:
-                            raw = RawSender(transport)
+                            raw = RawSender(transport, nonce)
                         except TypeError:
                             raw_capable = False
                     if is_raw(data):
@@ -194,10 +209,13 @@ def run_script(
                             raise ValueError(f"{transport.name} cannot send raw LCM frames")
                         raw.send(data, stamper)
                     else:
+                        data = dict(data)
+                        echo = data.pop("nonce", None)
+                        echo = nonce() if echo is None else int(echo)
                         msg = stamper.stamp(data)
-                        transport.publish(msg)
+                        transport.publish(msg, nonce=echo)
                         if raw is not None:
-                            raw.record(msg)
+                            raw.record(msg, echo)
                         if log is not None:
                             log(msg)
                     sent += 1
@@ -259,10 +277,9 @@ def main(argv: Iterable[str] | None = None) -> int:
     transport = transport_from_args(args)
     out = open(record_path, "w") if record_path else None  # noqa: SIM115
     try:
-        recorder = StateRecorder(out) if out else None
-        if recorder is not None or args.wait_state > 0:
-            recorder = recorder or StateRecorder(open("/dev/null", "w"))  # noqa: SIM115
-            transport.subscribe(recorder, (M.RobotState,))
+        # always listen: the nonce to echo comes from the latest RobotState
+        recorder = StateRecorder(out or open("/dev/null", "w"))  # noqa: SIM115
+        transport.subscribe(recorder, (M.RobotState,))
         if args.wait_state > 0:
             deadline = time.monotonic() + args.wait_state
             while recorder.count == 0 and time.monotonic() < deadline:
@@ -280,8 +297,13 @@ def main(argv: Iterable[str] | None = None) -> int:
                     line = {**message_to_dict(msg), "send_wall": time.time()}
                     sent_log.write(json.dumps(line) + "\n")
 
+            def heard_nonce() -> int:
+                return recorder.last.nonce if recorder is not None and recorder.last else 0
+
             try:
-                sent = run_script(transport, Script.load(args.script), log=log_sent)
+                sent = run_script(
+                    transport, Script.load(args.script), log=log_sent, nonce=heard_nonce
+                )
             finally:
                 if sent_log is not None:
                     sent_log.close()

@@ -13,6 +13,8 @@ import pytest
 pytestmark = [pytest.mark.netns, pytest.mark.slow]
 
 STOP = {"type": "BaseVelocity"}
+# A robot takes motion from a new sender only after a zero/hold (protocol/authority.py).
+ZERO_FIRST = {"duration": 0.2, "messages": [STOP], "once": False}
 
 
 def seg(duration, *messages, once=False):
@@ -79,6 +81,7 @@ def test_watchdog_stops_the_base_in_wall_time(sim_run):
     script = {
         "rate_hz": 50,
         "segments": [
+            ZERO_FIRST,
             seg(1.5, {"type": "BaseVelocity", "v": -1.0}),
             seg(1.2),  # silence: the operator side has died
         ],
@@ -141,6 +144,7 @@ def test_stretch_commands_over_lcm_move_their_joints(sim_run):
     script = {
         "rate_hz": 50,
         "segments": [
+            ZERO_FIRST,
             seg(1.5, {"type": "BaseVelocity", "v": 0.2}),
             seg(
                 2.5,
@@ -176,6 +180,7 @@ def test_stretch_over_can_udp_multicast(sim_run):
     script = {
         "rate_hz": 50,
         "segments": [
+            ZERO_FIRST,
             seg(
                 1.5,
                 {"type": "BaseVelocity", "v": 0.2},

@@ -38,6 +38,11 @@ def seg(name: str, xyz, hand, duration: float) -> dict:
     }
 
 
+# The robot takes motion only after a zero/hold from the session that holds its lease
+# (protocol/authority.py): a fresh sender first says it drives nothing.
+ZERO_FIRST = {"name": "zero first", "duration": 0.2, "messages": [{"type": "ModeState"}]}
+
+
 def pick_place(what, src, z_grasp, dst, z_place, grip, open_, z_up) -> list[dict]:
     return [
         seg(f"{what}: above", [*src, z_grasp + 0.12], open_, 1.4),
@@ -58,7 +63,7 @@ def cubes() -> dict:
     z1 = 0.05 + 0.025 + RELEASE_GAP + CUBE_HANG  # onto one cube (top at 0.05)
     z2 = 0.10 + 0.025 + RELEASE_GAP + CUBE_HANG  # onto two
     args = (RH8D_PINCH, RH8D_OPEN)
-    segments = (
+    segments = [ZERO_FIRST] + (
         pick_place("red onto blue", [0.40, -0.15], CUBE_GRASP_Z, place, z1, *args, 0.20)
         + pick_place("green onto red", [0.40, 0.15], CUBE_GRASP_Z, place, z2, *args, 0.25)
         + [seg("home", [0.45, 0.0, 0.30], RH8D_OPEN, 1.0)]
@@ -73,7 +78,7 @@ def cubes() -> dict:
 
 def tray() -> dict:
     args = (SOFTHAND_GRIP, SOFTHAND_OPEN, 0.25)
-    segments = (
+    segments = [ZERO_FIRST] + (
         pick_place("orange", [0.40, -0.22], 0.043, [0.35, 0.27], 0.07, *args)
         + pick_place("can", [0.56, -0.05], 0.09, [0.47, 0.38], 0.12, *args)
         + pick_place("meat can", [0.36, 0.05], 0.06, [0.47, 0.27], 0.09, *args)
