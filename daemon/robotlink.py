@@ -17,9 +17,10 @@ from dataclasses import dataclass
 from gesture_teleop.protocol.messages import LinkStatus, RobotState
 from gesture_teleop.protocol.transports.base import Transport
 
-#: A nonce older than this is not echoed (the robot accepts one for about 1 s after it
-#: replaced it, protocol/authority.py NONCE_WINDOW_S): the daemon then sends holds only.
-STALE_AFTER_S = 0.5
+#: A nonce heard longer ago than this is not echoed: the robot accepts a nonce until
+#: NONCE_WINDOW_S (1 s) after it replaced it, so one heard 0.8 s ago is still good, with
+#: margin for the wire. A robot silent this long: the daemon sends holds only.
+STALE_AFTER_S = 0.8
 
 STATUS_TEXT = {
     LinkStatus.NO_ROBOT: "no robot heard",

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import secrets
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 from functools import cache
 from pathlib import Path
@@ -43,6 +43,7 @@ from gesture_teleop.protocol.errors import (
     BadMac,
     Malformed,
     OutOfRange,
+    RejectedMessage,
     StaleCounter,
     UnknownType,
 )
@@ -580,7 +581,7 @@ def full_stamp_us(stamp_ms16: int, now_us: int | None = None) -> int:
 
 @dataclass(slots=True)
 class Completed:
-    """A frame set that arrived whole and in sequence, not yet authenticated."""
+    """A frame set that arrived whole, not yet authenticated."""
 
     msg_type: type
     signals: list[Signals]
@@ -590,62 +591,71 @@ class Completed:
     now_us: int | None
 
 
+class _Pending:
+    __slots__ = ("counter", "frames", "signals", "stamp")
+
+    def __init__(self) -> None:
+        self.signals: list[Signals] = []
+        self.frames: list[tuple[int, bytes]] = []
+        self.counter = -1
+        self.stamp = 0
+
+
 class _Stream:
-    __slots__ = ("e2e", "pending", "pending_counter", "pending_frames", "pending_stamp", "seq")
+    __slots__ = ("e2e", "seq")
 
     def __init__(self) -> None:
         self.e2e = E2EReceiver()
-        self.pending: list[Signals] = []
-        self.pending_frames: list[tuple[int, bytes]] = []
-        self.pending_counter = -1
-        self.pending_stamp = 0
         self.seq = -1  # unwrapped seq of the last committed message
 
 
+SESSIONS_KEPT = 64  # senders whose E2E counters are remembered (least recently heard out)
+
+
 class CanReceiver:
-    """Receive side, per message type: E2E counter check and frame-set reassembly.
+    """Receive side: frame-set reassembly per message type, E2E counters per sender.
 
     `feed` returns a `Completed` set once its last frame arrived (None while a set is
     incomplete) and raises a RejectedMessage for a refused frame. Nothing is applied yet:
-    `commit(completed)` (called when the cycle's authenticator verified) advances the E2E
-    state and returns the message; its seq is unwrapped from the 4-bit counter.
+    `commit(completed, session)` (called once the cycle's authenticator verified, so the
+    sender is known) checks and advances that sender's E2E counter and returns the
+    message; its seq is unwrapped from the 4-bit counter.
     """
 
     def __init__(self, codec: CanCodec | None = None) -> None:
         self.codec = codec or CanCodec()
-        self._streams: dict[type, _Stream] = {}
+        self._pending: dict[type, _Pending] = {}
+        self._streams: OrderedDict[tuple[int, type], _Stream] = OrderedDict()
 
     def feed(self, frame_id: int, data: bytes, now_us: int | None = None) -> Completed | None:
         spec = self.codec.by_id.get(frame_id)
         if spec is None:
             raise UnknownType(f"unknown CAN id {frame_id:#x}")
         msg_type = spec.msg_type
-        stream = self._streams.get(msg_type)
-        if stream is None:
-            stream = self._streams[msg_type] = _Stream()
+        pending = self._pending.get(msg_type)
+        if pending is None:
+            pending = self._pending[msg_type] = _Pending()
         if spec.index == 0:
             spec, signals = self.codec.decode_frame(frame_id, data)
-            counter = int(signals["Counter"])
-            stream.e2e.check(counter)
-            stream.pending = [signals]
-            stream.pending_frames = [(frame_id, bytes(data))]
-            stream.pending_counter = counter
-            stream.pending_stamp = int(signals["Stamp"])
+            pending.signals = [signals]
+            pending.frames = [(frame_id, bytes(data))]
+            pending.counter = int(signals["Counter"])
+            pending.stamp = int(signals["Stamp"])
         else:
             if len(data) != FRAME_LENGTH:
                 raise Malformed(f"{spec.name}: {len(data)} bytes, not {FRAME_LENGTH}")
             counter = data[1] & 0x0F
-            if stream.pending_counter != counter or len(stream.pending) != spec.index:
+            if pending.counter != counter or len(pending.signals) != spec.index:
                 raise StaleCounter(f"{spec.name}: counter {counter} does not continue a set")
-            spec, signals = self.codec.decode_frame(frame_id, data, stream.pending_stamp)
-            stream.pending.append(signals)
-            stream.pending_frames.append((frame_id, bytes(data)))
-        if len(stream.pending) < spec.n_frames:
+            spec, signals = self.codec.decode_frame(frame_id, data, pending.stamp)
+            pending.signals.append(signals)
+            pending.frames.append((frame_id, bytes(data)))
+        if len(pending.signals) < spec.n_frames:
             return None
         done = Completed(
-            msg_type, stream.pending, counter, stream.pending_stamp, stream.pending_frames, now_us
+            msg_type, pending.signals, pending.counter, pending.stamp, pending.frames, now_us
         )
-        stream.pending, stream.pending_frames, stream.pending_counter = [], [], -1
+        self._pending[msg_type] = _Pending()
         return done
 
     def peek(self, done: Completed) -> Message:
@@ -653,13 +663,18 @@ class CanReceiver:
         stamp_us = full_stamp_us(done.stamp, done.now_us)
         return self.codec.assemble(done.msg_type, done.signals, done.counter, stamp_us)
 
-    def commit(self, done: Completed) -> Message:
-        stream = self._streams[done.msg_type]
-        if stream.seq < 0:
-            seq = done.counter
-        else:
-            delta = (done.counter - stream.e2e.counter) % COUNTER_MODULUS
-            seq = (stream.seq + delta) % SEQ_MODULUS
+    def commit(self, done: Completed, session: int = 0) -> Message:
+        """Apply a set of `session`: StaleCounter if it repeats that sender's last counter."""
+        key = (session, done.msg_type)
+        stream = self._streams.get(key)
+        if stream is None:
+            stream = self._streams[key] = _Stream()
+            if len(self._streams) > SESSIONS_KEPT * len(FRAME_NAMES):
+                self._streams.popitem(last=False)
+        self._streams.move_to_end(key)
+        stream.e2e.check(done.counter)
+        delta = stream.e2e.delta(done.counter)
+        seq = done.counter if stream.seq < 0 else (stream.seq + delta) % SEQ_MODULUS
         stream.e2e.commit(done.counter)
         stream.seq = seq
         stamp_us = full_stamp_us(done.stamp, done.now_us)
@@ -754,11 +769,13 @@ def encode_cycle(
 
 @dataclass(slots=True)
 class Received:
-    """What one frame produced: messages to hand to the gate (with where they came from)
-    and how many waiting messages were dropped unauthenticated (counted as bad_mac)."""
+    """What one frame produced: messages to hand to the gate (with where they came from),
+    how many waiting messages were dropped unauthenticated (counted as bad_mac), and the
+    covered messages refused on their own (a repeated E2E counter)."""
 
     messages: list[tuple[Message, Origin]]
     dropped: int = 0
+    refused: list[RejectedMessage] = field(default_factory=list)
 
 
 NOTHING = Received([])
@@ -767,12 +784,13 @@ NOTHING = Received([])
 class CycleReceiver:
     """Receive side of the CAN encoding with authenticator frames (used by CanTransport).
 
-    Data frames go through `CanReceiver` (CRC, ranges, E2E counter, sets). Completed sets
+    Data frames go through `CanReceiver` (CRC, ranges, sets). Completed sets
     wait until an authenticator frame arrives; it names the session, the nonce (by its
     low 4 bits: the robot's nonces, or the nonce a RobotState in the cycle carries) and
     how many of the frames just before it it covers. If its MAC verifies and its cycle
     counter was not used before with that (session, nonce), the covered sets are
-    committed and returned; older waiting sets are dropped and counted. Nothing is applied
+    committed (E2E counter per session and type) and returned; older waiting sets are
+    dropped and counted. Nothing is applied
     without a verified authenticator, except an e-stop engage when `early_stop` (the
     robot: anyone may stop it), which is returned at once as unauthenticated.
     """
@@ -873,10 +891,14 @@ class CycleReceiver:
         for _ in covered:
             self._pending_frames -= len(self._pending.popleft().frames)
         origin = Origin(session=auth.session, nonce=nonce, authentic=True)
-        out = []
+        received = Received([], dropped)
         for done in covered:
-            msg = self.sets.commit(done)
+            try:
+                msg = self.sets.commit(done, auth.session)
+            except RejectedMessage as error:
+                received.refused.append(error)
+                continue
             if isinstance(msg, RobotState) and msg.nonce and msg.nonce not in self._heard:
                 self._heard.append(msg.nonce)
-            out.append((msg, origin))
-        return Received(out, dropped)
+            received.messages.append((msg, origin))
+        return received

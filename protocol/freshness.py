@@ -12,12 +12,12 @@ order *within* one sender's stream:
   future-stamped datagram or a sender with a skewed clock cannot lock anyone out.
   Stamps are for latency only.
 
-* `E2EReceiver` (CAN): AUTOSAR-E2E-style check of the 4-bit alive counter per frame id
-  stream. A frame is in sequence when its counter advances by 1..`max_delta_counter` from
-  the last *committed* one (committed only when the cycle's authenticator verified, so
-  a forged frame cannot move the state); a repeat or an out-of-window counter is refused,
-  and after `resync_frames` consecutive in-order frames (a restarted sender) the stream
-  is followed again. The 16-bit ms stamp on CAN is for latency only.
+* `E2EReceiver` (CAN): the 4-bit alive counter per sender session and message type,
+  checked when the cycle's authenticator has verified (so the session is known and a
+  forged frame cannot move it): a repeat of the last applied counter is refused, gaps
+  are fine. Replays of whole cycles are refused by the authenticator itself (a cycle
+  counter is used once per session and nonce, authority.UsedCycles). The 16-bit ms stamp
+  on CAN is for latency only.
 """
 
 from __future__ import annotations
@@ -30,8 +30,6 @@ SEQ_MODULUS = 2**32
 SESSIONS_KEPT = 64  # per message type; the least recently heard beyond this is forgotten
 
 COUNTER_MODULUS = 16
-MAX_DELTA_COUNTER = 3  # up to 2 lost messages in between are tolerated
-RESYNC_FRAMES = 2  # consecutive in-order frames that re-establish a lost/restarted stream
 
 
 class SessionFreshness:
@@ -60,51 +58,25 @@ class SessionFreshness:
 
 
 class E2EReceiver:
-    """Per message type (CAN): E2E alive-counter state machine.
+    """Per sender session and message type (CAN): the E2E alive counter of the last applied
+    message. Applied are only messages of an authenticated cycle, and a cycle is used once
+    (authority.UsedCycles), so the counter's job is what AUTOSAR E2E does for faults: a
+    message repeating the last counter is refused; a jump (lost messages) is fine."""
 
-    `check` decides whether a frame's counter is in sequence (and advances the resync
-    chain); `commit` records a message that was applied. Multi-frame messages call
-    `check` on their first frame and `commit` once the set is authenticated.
-    """
+    __slots__ = ("counter", "started")
 
-    __slots__ = (
-        "_cand_counter",
-        "_cand_run",
-        "counter",
-        "max_delta_counter",
-        "resync_frames",
-        "started",
-    )
-
-    def __init__(
-        self, max_delta_counter: int = MAX_DELTA_COUNTER, resync_frames: int = RESYNC_FRAMES
-    ) -> None:
-        self.max_delta_counter = max_delta_counter
-        self.resync_frames = resync_frames
+    def __init__(self) -> None:
         self.counter = 0
         self.started = False
-        self._cand_counter = 0
-        self._cand_run = 0
 
     def check(self, counter: int) -> None:
-        """Raise StaleCounter unless the counter is in sequence (or ends a resync chain)."""
-        if not self.started:
-            return  # first message ever: nothing to compare with
-        delta = (counter - self.counter) % COUNTER_MODULUS
-        if 1 <= delta <= self.max_delta_counter:
-            return
-        if delta == 0:
+        if self.started and counter == self.counter:
             raise StaleCounter(f"repeated counter {counter}")
-        in_order = self._cand_run and (counter - self._cand_counter) % COUNTER_MODULUS == 1
-        self._cand_run = self._cand_run + 1 if in_order else 1
-        self._cand_counter = counter
-        if self._cand_run < self.resync_frames:
-            raise StaleCounter(
-                f"counter {counter} after {self.counter}: resync {self._cand_run}/"
-                f"{self.resync_frames}"
-            )
+
+    def delta(self, counter: int) -> int:
+        """Messages since the last applied one (1 = the next; 0 before the first)."""
+        return (counter - self.counter) % COUNTER_MODULUS if self.started else 0
 
     def commit(self, counter: int) -> None:
         self.counter = counter
         self.started = True
-        self._cand_run = 0

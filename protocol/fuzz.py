@@ -32,6 +32,12 @@ LcmCase = tuple[str, str, bytes, str | None]  # (category, channel, data, expect
 # (category, frame id, data, expected counter or counters)
 CanCase = tuple[str, int, bytes, str | tuple[str, ...] | None]
 
+# A CAN data frame that passes its own checks waits, never applied, for an authenticator
+# that never covers it ("held": not counted at once; dropped and counted at the next
+# verified cycle); a later frame of a set with no set in progress is an orphan.
+HELD = "held"
+HELD_OR_ORPHAN = (HELD, "stale_counter")
+
 # header: fingerprint, session, seq, stamp_us, valid, nonce, mac[16]; then the payload
 LCM_PAYLOAD_OFFSET = PAYLOAD_OFFSET
 FINGERPRINTS = [b.fingerprint for b in BINDINGS.values()]
@@ -122,9 +128,11 @@ def can_cases(
         frame_id, good = rng.choice(recorded)
         kind = rng.choice(categories)
         if kind == "replay":
-            # an authenticator is never valid twice; an old data frame is refused by its
-            # E2E counter, or (a counter that happens to look in sequence) held unapplied
-            yield kind, frame_id, good, "bad_mac" if frame_id in auth_ids else "stale_counter"
+            # an authenticator is refused: its frames are gone (bad_mac) or, replayed with
+            # them, its cycle counter was used (stale_counter); a data frame waits,
+            # unapplied, for an authenticator that never covers it (or is an orphan part)
+            expected = ("bad_mac", "stale_counter") if frame_id in auth_ids else HELD_OR_ORPHAN
+            yield kind, frame_id, good, expected
         elif kind == "mac":  # an authenticator with one MAC bit flipped and a good CRC
             if frame_id not in auth_ids:
                 continue
@@ -166,10 +174,13 @@ def can_cases(
 
 
 def _unless_orphan(codec: CanCodec, frame_id: int, counter: str) -> str | tuple[str, ...]:
-    """Later frames of a set arriving with no set in progress are refused as orphans first
-    (with a set in progress, e.g. a held replay, they reach the CRC check)."""
+    """Later frames of a set arriving with no set in progress are refused as orphans first;
+    with a set in progress (a held replay) they reach the CRC check, which binds them to
+    that set's stamp."""
     spec = codec.by_id.get(frame_id)
-    return ("stale_counter", counter) if spec is not None and spec.index else counter
+    if spec is not None and spec.index:
+        return (*HELD_OR_ORPHAN, "bad_crc", counter)
+    return counter
 
 
 def _forge_out_of_range(rng: random.Random, codec: CanCodec, frame_id: int, good: bytes):
@@ -278,14 +289,26 @@ def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
             return can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
 
         mac, cycles, auth = Mac(), CycleCounters(), auth_specs(codec)
+        # like a robot: each RobotState announces a new nonce, every cycle echoes it (so
+        # each cycle is good once: a replayed one is refused as used)
+        nonce = [0]
 
         def send_good() -> None:
             msg = next(good_stream)
             clock[0] += 1000  # 1 ms apart
             msg = replace(msg, stamp_us=clock[0])
-            role = "robot" if type(msg).__name__ == "RobotState" else "daemon"
+            role = "daemon"
+            if type(msg).__name__ == "RobotState":
+                role, nonce[0] = "robot", rng.randrange(1, 2**32)
+                msg = replace(msg, nonce=nonce[0])
             frames = encode_cycle(
-                codec, [msg], mac=mac, session=7, nonce=0, counter=cycles.next(0), auth=auth[role]
+                codec,
+                [msg],
+                mac=mac,
+                session=7,
+                nonce=nonce[0],
+                counter=cycles.next(nonce[0]),
+                auth=auth[role],
             )
             report.good_sent += 1
             accepted = sum(rx.handle_frame(frame(f, d)) for f, d in frames)
@@ -311,9 +334,6 @@ def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
 def _feed(
     report: FuzzReport, kind: str, expected: str | tuple[str, ...] | None, deliver, rx
 ) -> None:
-    # a CAN data frame whose E2E counter happens to look in sequence waits, unapplied, for
-    # an authenticator that never covers it (dropped and counted at the next cycle)
-    expected_held = rx.name == "can" and kind == "replay" and expected == "stale_counter"
     report.cases += 1
     report.by_category[kind] = report.by_category.get(kind, 0) + 1
     before = rx.rejects
@@ -327,12 +347,12 @@ def _feed(
     if accepted:
         if expected is not None:
             report.accepted_bad += 1
-            report.first_problem = report.first_problem or f"{kind}: accepted"
+            report.first_problem = report.first_problem or f"{kind}: accepted ({expected})"
         else:
             report.by_category["random_accepted"] = report.by_category.get("random_accepted", 0) + 1
-    elif expected is not None and not (expected_held and not delta):
+    elif expected is not None:
         allowed = expected if isinstance(expected, tuple) else (expected,)
-        if len(delta) == 1 and delta[0] in allowed:
+        if (len(delta) == 1 and delta[0] in allowed) or (not delta and HELD in allowed):
             return
         report.misfiled += 1
         report.first_problem = report.first_problem or f"{kind}: counted {delta}, not {expected}"

@@ -136,9 +136,11 @@ class CanTransport(Transport):
                     self._published_ids.update(self._codec.frame_ids(type(msg)))
             self._published_ids.add(auth.frame_id)
             for frame_id, data in frames:
-                self._bus.send(
-                    can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
-                )
+                message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+                try:
+                    self._bus.send(message)
+                except can.CanError as error:  # bus-off, a full queue, no route: as OSError
+                    raise OSError(f"CAN send failed: {error}") from error
 
     def _chunks(self, msgs: Sequence[Message]) -> list[list[Message]]:
         chunks: list[list[Message]] = [[]]
@@ -231,6 +233,8 @@ class CanTransport(Transport):
             return 0
         for _ in range(received.dropped):
             self._tally.count(BadMac("a frame set no authenticator covered"))
+        for error in received.refused:
+            self._count(error)
         dispatched = 0
         for msg, origin in received.messages:
             if not self._subscriptions.wants(type(msg)):

@@ -97,6 +97,17 @@ class Chain:
         self.wire = wire
         self.wire_args = WIRES[wire]
         self.processes: list[Process] = []
+        self.key_file: Path | None = None  # given to the sim, daemon and recorder
+
+    def use_key(self) -> Path:
+        """Provision a key (as `gesture-daemon keygen` does) for every later process."""
+        path = self.dir / "gesture-teleop.key"
+        subprocess.run([str(VENV_BIN / "gesture-daemon"), "keygen", str(path)], check=True)
+        self.key_file = path
+        return path
+
+    def _key_args(self) -> tuple[str, ...]:
+        return () if self.key_file is None else ("--key-file", str(self.key_file))
 
     def start(self, name: str, argv: Sequence[str], env: dict[str, str] | None = None) -> Process:
         log_path = self.dir / f"{name}.log"
@@ -111,8 +122,8 @@ class Chain:
         return process
 
     def start_sim(self, robot: str, *extra: str, name: str = "sim") -> Process:
-        argv = [str(VENV_BIN / "gesture-sim"), *self.wire_args, "--robot", robot, "--realtime"]
-        return self.start(name, [*argv, *extra])
+        argv = [str(VENV_BIN / "gesture-sim"), *self.wire_args, *self._key_args()]
+        return self.start(name, [*argv, "--robot", robot, "--realtime", *extra])
 
     def start_daemon(
         self, source: str | Path, profile: str, *extra: str, name: str = "daemon"
@@ -121,6 +132,7 @@ class Chain:
             str(VENV_BIN / "gesture-daemon"),
             "run",
             *self.wire_args,
+            *self._key_args(),
             "--source",
             str(source),
             "--profile",
@@ -135,9 +147,36 @@ class Chain:
 
     def start_recorder(self, name: str = "bus", duration: float = 120.0) -> Path:
         out = self.dir / f"{name}.jsonl"
-        argv = [sys.executable, "-m", "tests.hil.bus_recorder", *self.wire_args]
+        argv = [sys.executable, "-m", "tests.hil.bus_recorder", *self.wire_args, *self._key_args()]
         self.start(f"{name}_recorder", [*argv, "--out", str(out), "--duration", str(duration)])
         return out
+
+    def start_script(
+        self, name: str, script: dict, *, keyed: bool = True, wait_state: float = 30.0
+    ) -> tuple[Process, Path]:
+        """A tests.support.script_sender process (echoing the robot's nonce); with
+        ``keyed=False`` it has no key even when the others have one (a forger)."""
+        path = self.dir / f"{name}.json"
+        path.write_text(json.dumps(script))
+        sent = self.dir / f"{name}_sent.jsonl"
+        key = self._key_args() if keyed else ()
+        argv = [sys.executable, "-m", "tests.support.script_sender", *self.wire_args, *key]
+        argv += ["--wait-state", str(wait_state), "--sent-log", str(sent), str(path)]
+        return self.start(name, argv), sent
+
+    def outage(self, seconds: float) -> tuple[float, float]:
+        """Cut the namespace's multicast route for `seconds` (every packet in both
+        directions is lost); (start, end) wall times."""
+
+        def route(action: str) -> None:
+            argv = ["ip", "-n", self.netns.name, "route", action, "224.0.0.0/4", "dev", "lo"]
+            subprocess.run(argv, check=True)
+
+        route("del")
+        start = time.time()
+        time.sleep(seconds)
+        route("add")
+        return start, time.time()
 
     def wait_for(
         self,

@@ -197,12 +197,14 @@ def test_receiver_completes_only_whole_frame_sets() -> None:
     out = [receiver.feed(f, d) for f, d in next_frames]
     assert out[:3] == [None] * 3 and out[3] is not None
     assert out[3].frames == next_frames
-    committed = receiver.commit(out[3])
+    committed = receiver.commit(out[3], session=7)
     assert committed.joint_positions == pytest.approx(msg.joint_positions, abs=1e-4)
     with pytest.raises(StaleCounter):  # a part out of order
         receiver.feed(*frames[2])
-    with pytest.raises(StaleCounter):  # the committed set again: a repeated counter
-        receiver.feed(*next_frames[0])
+    again = [receiver.feed(f, d) for f, d in next_frames][-1]
+    with pytest.raises(StaleCounter):  # the same sender repeating its counter
+        receiver.commit(again, session=7)
+    receiver.commit(again, session=8)  # another sender has its own counter
 
 
 def test_a_frame_cannot_join_another_message_with_the_same_counter() -> None:
@@ -265,11 +267,10 @@ def test_a_cycle_is_applied_only_once_its_authenticator_verifies() -> None:
     assert [type(m) for m, _ in applied] == [BaseVelocity, type(msgs[1])]
     origin = applied[0][1]
     assert (origin.session, origin.nonce, origin.authentic) == (0x1234, 0x1234567A, True)
-    # the same cycle again (a replay inside the nonce window): refused
+    # the same cycle again (a replay inside the nonce window): refused as a used cycle
     for f, d in frames[:-1]:
-        with pytest.raises(StaleCounter):
-            rx.feed(f, d)
-    with pytest.raises(BadMac):
+        assert not rx.feed(f, d).messages
+    with pytest.raises(StaleCounter):
         rx.feed(*frames[-1])
 
 

@@ -5,12 +5,7 @@ from __future__ import annotations
 
 import pytest
 from gesture_teleop.protocol.errors import StaleCounter
-from gesture_teleop.protocol.freshness import (
-    RESYNC_FRAMES,
-    SESSIONS_KEPT,
-    E2EReceiver,
-    SessionFreshness,
-)
+from gesture_teleop.protocol.freshness import SESSIONS_KEPT, E2EReceiver, SessionFreshness
 
 
 def test_session_seq_must_advance_and_may_wrap() -> None:
@@ -49,66 +44,21 @@ def test_the_number_of_sessions_remembered_is_bounded() -> None:
     assert f.last(SESSIONS_KEPT + 9) == 5
 
 
-def _stream(rx: E2EReceiver, counters) -> list[bool]:
-    results = []
-    for c in counters:
-        try:
-            rx.check(c % 16)
-        except StaleCounter:
-            results.append(False)
-        else:
-            rx.commit(c % 16)
-            results.append(True)
-    return results
-
-
-def test_e2e_accepts_in_order_and_small_gaps() -> None:
+def test_e2e_refuses_a_repeated_counter_and_tolerates_gaps() -> None:
     rx = E2EReceiver()
-    assert _stream(rx, [0, 1, 2, 4, 7, 8]) == [True] * 6
-
-
-def test_e2e_refuses_repeats_and_counters_out_of_the_window() -> None:
-    rx = E2EReceiver()
-    rx.check(3)
+    rx.check(3)  # the first message of a sender: nothing to compare with
     rx.commit(3)
     with pytest.raises(StaleCounter):
-        rx.check(3)  # exact repeat
-    with pytest.raises(StaleCounter):
-        rx.check(12)  # too far ahead (or behind): an old frame
+        rx.check(3)
+    for counter, delta in ((4, 1), (9, 5), (2, 9)):  # lost messages (a flood, an outage)
+        assert rx.delta(counter) == delta
+        rx.check(counter)
+        rx.commit(counter)
 
 
 def test_e2e_check_does_not_move_the_state_only_commit_does() -> None:
-    """A frame that passes the check but is never authenticated (forged) must not advance
-    the stream: the real sender's next frame still fits."""
     rx = E2EReceiver()
-    assert _stream(rx, [5])
-    rx.check(6)  # a forged frame with the next counter: not committed
+    rx.commit(5)
+    rx.check(6)  # checked, never committed (its cycle did not verify)
     rx.check(6)  # the real one with the same counter still passes
     rx.commit(6)
-
-
-def test_e2e_restart_resyncs_within_the_bound() -> None:
-    rx = E2EReceiver()
-    assert all(_stream(rx, range(5, 12)))
-    after = _stream(rx, range(0, 6))  # the sender restarted: counter 0.. again
-    assert after[RESYNC_FRAMES - 1 :] == [True] * (6 - RESYNC_FRAMES + 1)
-    assert not any(after[: RESYNC_FRAMES - 1])
-
-
-def test_e2e_single_replayed_frames_cannot_hijack_a_live_stream() -> None:
-    rx = E2EReceiver()
-    recorded = [c % 16 for c in range(40)]
-    accepted_live = 0
-    for i in range(40):
-        live = (60 + i) % 16
-        try:
-            rx.check(live)
-        except StaleCounter:
-            continue
-        rx.commit(live)
-        accepted_live += 1
-        replayed = recorded[(7 * i) % 40]  # one old frame between two live ones
-        if (replayed - live) % 16 not in (1, 2, 3):
-            with pytest.raises(StaleCounter):
-                rx.check(replayed)
-    assert accepted_live == 40

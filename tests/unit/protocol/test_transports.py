@@ -119,7 +119,7 @@ def test_virtual_can_delivers_every_type_in_order() -> None:
         assert rx.rejects.total == 0
 
 
-def test_can_daemon_restart_resyncs_after_a_bounded_number_of_frames() -> None:
+def test_a_restarted_can_sender_is_followed_at_once() -> None:
     channel = uuid.uuid4().hex
     with open_transport("can", interface="virtual", channel=channel) as rx:
         got: list = []
@@ -138,8 +138,8 @@ def test_can_daemon_restart_resyncs_after_a_bounded_number_of_frames() -> None:
                 time.sleep(0.002)
             _drain(rx, 11, got)
         after = [m for m in got if m.v < 0]
-        assert len(after) >= 6 - 2  # resync within RESYNC_FRAMES frames
-        assert rx.rejects.stale_counter <= 2
+        assert len(after) == 6  # a new session (its authenticator says so): followed at once
+        assert rx.rejects.stale_counter == 0
 
 
 def _drain(rx: Transport, count: int, got: list) -> None:
