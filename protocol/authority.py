@@ -61,8 +61,9 @@ LCM_MAC_BYTES = 16
 CAN_MAC_BITS = 28
 NONCE_PERIOD_S = 0.2  # a new nonce this often (the issue asks for at least every second)
 NONCE_WINDOW_S = 1.0  # a nonce is accepted this long after it was replaced
-NONCE_NIBBLES = 16  # CAN echoes a nonce by its low 4 bits (unique within the window)
-CYCLES_PER_NONCE = 16  # CAN: authenticated cycles per (session, nonce), counter 0..15
+NONCE_INDEX_BITS = 3  # CAN echoes a nonce by its low 3 bits (unique within the window)
+NONCE_INDEX_MASK = (1 << NONCE_INDEX_BITS) - 1
+CYCLES_PER_NONCE = 32  # CAN: authenticated cycles per (session, nonce), counter 0..31
 LCM_DOMAIN = b"gesture-teleop/2 lcm\0"
 CAN_DOMAIN = b"gesture-teleop/2 can\0"
 SESSIONS_KEPT = 256  # CAN: (session, nonce) pairs whose used cycle counters are remembered
@@ -263,8 +264,8 @@ class MacGate:
 
 class NonceWindow:
     """The robot's nonces: a new random one every `period_s`; a nonce is accepted until
-    `window_s` after it was replaced. Values are non-zero uint32 whose low 4 bits differ
-    from those of every other nonce in the window (CAN echoes them by those 4 bits)."""
+    `window_s` after it was replaced. Values are non-zero uint32 whose low 3 bits differ
+    from those of every other nonce in the window (CAN echoes them by those 3 bits)."""
 
     def __init__(
         self,
@@ -274,7 +275,7 @@ class NonceWindow:
     ) -> None:
         if not 0 < period_s <= 1.0:
             raise ValueError(f"nonce period must be in (0, 1] s, got {period_s}")
-        if (window_s / period_s) + 2 > NONCE_NIBBLES:
+        if (window_s / period_s) + 2 > 1 << NONCE_INDEX_BITS:
             raise ValueError("the nonce window holds more nonces than CAN can tell apart")
         self.period_s = period_s
         self.window_s = window_s
@@ -293,10 +294,10 @@ class NonceWindow:
         self._expire(now)
         if self._current:
             self._issued.append((self._current, now))
-        taken = {n & 0xF for n, _ in self._issued}
+        taken = {n & NONCE_INDEX_MASK for n, _ in self._issued}
         while True:
             nonce = self._rng(32)
-            if nonce and (nonce & 0xF) not in taken:
+            if nonce and (nonce & NONCE_INDEX_MASK) not in taken:
                 break
         self._current, self._since = nonce, now
 
@@ -391,8 +392,10 @@ class AuthorityState:
 class RobotAuthority:
     """The robot-side gate: nonce, lease, zero-first, MAC (checked by the transport).
 
-    `clock` is the robot's own time in seconds (the endpoint passes its simulation time,
-    a robot bridge time.monotonic); `lease_timeout_s` is the robot's watchdog period.
+    `clock` is the robot's own time in seconds for the lease (the endpoint passes its
+    simulation time, in step with its watchdog; a robot bridge time.monotonic);
+    `lease_timeout_s` is the robot's watchdog period. Nonces rotate on `nonce_clock`
+    (time.monotonic): their window is a property of the wire, in real time.
     The robot calls `require_zero` after a watchdog trip or an e-stop release, and
     `state(now)` for each RobotState it publishes."""
 
@@ -404,16 +407,18 @@ class RobotAuthority:
         keyed: bool,
         lease_timeout_s: float,
         clock: Callable[[], float] = time.monotonic,
+        nonce_clock: Callable[[], float] | None = None,
         nonce_period_s: float = NONCE_PERIOD_S,
         nonce_window_s: float = NONCE_WINDOW_S,
     ) -> None:
         self.keyed = keyed
         self.clock = clock
+        self.nonce_clock = nonce_clock or clock
         self.window = NonceWindow(nonce_period_s, nonce_window_s)
         self.lease = Lease(lease_timeout_s)
         self.zero = ZeroFirst()
         self._retired: deque[int] = deque(maxlen=RETIRED_KEPT)
-        self.window.current(clock())
+        self.window.current(self.nonce_clock())
 
     # -- the gate -------------------------------------------------------------------------
 
@@ -422,9 +427,9 @@ class RobotAuthority:
             return
         if not origin.authentic:
             raise BadMac(f"{type(msg).__name__}: MAC does not verify")
-        now = self.clock()
-        if not self.window.accepts(origin.nonce, now):
+        if not self.window.accepts(origin.nonce, self.nonce_clock()):
             raise BadMac(f"{type(msg).__name__}: nonce {origin.nonce:#x} is not current")
+        now = self.clock()
         if origin.session in self._retired:
             raise StaleCounter(f"session {origin.session:#x} released the lease and ended")
         if isinstance(msg, Heartbeat):
@@ -443,7 +448,7 @@ class RobotAuthority:
         self.zero.check(msg)
 
     def nonces(self) -> list[int]:
-        return self.window.valid(self.clock())
+        return self.window.valid(self.nonce_clock())
 
     # -- robot events ---------------------------------------------------------------------
 
@@ -454,7 +459,7 @@ class RobotAuthority:
         now = self.clock() if now is None else now
         holder = self.lease.holder(now)
         return AuthorityState(
-            nonce=self.window.current(now),
+            nonce=self.window.current(self.nonce_clock()),
             lease_holder=holder or 0,
             awaiting_zero=self.zero.awaiting,
             keyed=self.keyed,

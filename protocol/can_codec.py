@@ -9,9 +9,10 @@ completes a set only when all of its frames arrived, in order, with that counter
 
 Protocol version 2 authenticates cycles, not frames (SecOC style; docs/PROTOCOL.md): a
 sender sends a cycle's frames and then one authenticator frame (DAEMON_AUTH or
-ROBOT_AUTH) carrying its 16-bit session, the low 4 bits of the robot nonce it echoes, a
-cycle counter, the number of frames covered and a 28-bit truncated HMAC-SHA256 over all
-of them (`encode_cycle`). `CycleReceiver` applies nothing before that frame verified.
+ROBOT_AUTH) carrying its 16-bit session, the low 3 bits of the robot nonce it echoes, a
+5-bit cycle counter (used once per nonce), the number of frames covered and a 28-bit
+truncated HMAC-SHA256 over all of them (`encode_cycle`). `CycleReceiver` applies nothing
+before that frame verified.
 
 `CanCodec.encode(msg)` -> [(frame id, 8 bytes)]; `CycleReceiver.feed(id, data)` ->
 `Received` (messages with their `Origin`), raising a `RejectedMessage` for anything refused.
@@ -30,7 +31,8 @@ from pathlib import Path
 
 import cantools
 from gesture_teleop.protocol.authority import (
-    NONCE_NIBBLES,
+    CYCLES_PER_NONCE,
+    NONCE_INDEX_MASK,
     UNAUTHENTICATED,
     Mac,
     Origin,
@@ -707,8 +709,9 @@ class AuthFields:
 class AuthSpec:
     """One authenticator frame of the DBC (DAEMON_AUTH or ROBOT_AUTH): packing and its CRC.
 
-    Layout (Intel): Crc 0..7, Counter 8..11, NonceIdx 12..15, Session 16..31,
-    NFrames 32..35, Mac 36..63 (checked against cantools in the tests)."""
+    Layout (Intel): Crc 0..7, Counter 8..11 and CounterHigh 12 (the 5-bit cycle counter),
+    NonceIdx 13..15, Session 16..31, NFrames 32..35, Mac 36..63 (checked against cantools
+    in the tests)."""
 
     __slots__ = ("data_id", "frame_id", "name")
 
@@ -718,7 +721,9 @@ class AuthSpec:
         self.data_id: int = db_message.dbc.attributes["E2EDataId"].value
 
     def encode(self, counter: int, nonce_idx: int, session: int, n_frames: int, tag: int):
-        value = counter << 8 | nonce_idx << 12 | session << 16 | n_frames << 32 | tag << 36
+        if not 0 <= counter < CYCLES_PER_NONCE:
+            raise ValueError(f"cycle counter {counter} outside 0..{CYCLES_PER_NONCE - 1}")
+        value = counter << 8 | nonce_idx << 13 | session << 16 | n_frames << 32 | tag << 36
         data = bytearray(value.to_bytes(FRAME_LENGTH, "little"))
         data[0] = crc8h2f_profile2(data, self.data_id)
         return bytes(data)
@@ -731,8 +736,8 @@ class AuthSpec:
         value = int.from_bytes(data, "little")
         return AuthFields(
             self.frame_id,
-            value >> 8 & 0xF,
-            value >> 12 & 0xF,
+            value >> 8 & 0x1F,
+            value >> 13 & 0x7,
             value >> 16 & 0xFFFF,
             value >> 32 & 0xF,
             value >> 36,
@@ -763,7 +768,8 @@ def encode_cycle(
     if not 0 < len(frames) <= MAX_CYCLE_FRAMES:
         raise ValueError(f"a CAN cycle covers 1..{MAX_CYCLE_FRAMES} frames, not {len(frames)}")
     tag = mac.can(session, nonce, counter, frames)
-    frames.append((auth.frame_id, auth.encode(counter, nonce & 0xF, session, len(frames), tag)))
+    index = nonce & NONCE_INDEX_MASK
+    frames.append((auth.frame_id, auth.encode(counter, index, session, len(frames), tag)))
     return frames
 
 
@@ -786,7 +792,7 @@ class CycleReceiver:
 
     Data frames go through `CanReceiver` (CRC, ranges, sets). Completed sets
     wait until an authenticator frame arrives; it names the session, the nonce (by its
-    low 4 bits: the robot's nonces, or the nonce a RobotState in the cycle carries) and
+    low 3 bits: the robot's nonces, or the nonce a RobotState in the cycle carries) and
     how many of the frames just before it it covers. If its MAC verifies and its cycle
     counter was not used before with that (session, nonce), the covered sets are
     committed (E2E counter per session and type) and returned; older waiting sets are
@@ -808,7 +814,7 @@ class CycleReceiver:
         self.sets = CanReceiver(codec)
         self.auth_by_id = {spec.frame_id: spec for spec in auth_specs(codec).values()}
         self._nonces = nonces
-        self._heard: deque[int] = deque(maxlen=NONCE_NIBBLES)  # nonces seen in RobotState
+        self._heard: deque[int] = deque(maxlen=16)  # nonces seen lately in RobotState
         self._pending: deque[Completed] = deque()
         self._pending_frames = 0
         self._used = UsedCycles()
@@ -862,7 +868,7 @@ class CycleReceiver:
         seen: set[int] = set()
         out = []
         for nonce in found:
-            if (nonce & 0xF) == nonce_idx and nonce not in seen:
+            if (nonce & NONCE_INDEX_MASK) == nonce_idx and nonce not in seen:
                 seen.add(nonce)
                 out.append(nonce)
         return out

@@ -138,6 +138,7 @@ class Endpoint:
             keyed=bool(transport is not None and transport.keyed),
             lease_timeout_s=config.watchdog_ms / 1000.0,
             clock=lambda: self.world.sim_time,
+            nonce_clock=time.monotonic,  # the nonce window is real time on the wire
         )
         if transport is not None:
             transport.set_gate(self.authority)

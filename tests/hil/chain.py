@@ -155,11 +155,12 @@ class Chain:
         self, name: str, script: dict, *, keyed: bool = True, wait_state: float = 30.0
     ) -> tuple[Process, Path]:
         """A tests.support.script_sender process (echoing the robot's nonce); with
-        ``keyed=False`` it has no key even when the others have one (a forger)."""
+        ``keyed=False`` it has no key even when the others have one: a forger, who reads
+        the nonce from the raw traffic (tests.support.sniffer)."""
         path = self.dir / f"{name}.json"
         path.write_text(json.dumps(script))
         sent = self.dir / f"{name}_sent.jsonl"
-        key = self._key_args() if keyed else ()
+        key = self._key_args() if keyed else ("--sniff-nonce",)
         argv = [sys.executable, "-m", "tests.support.script_sender", *self.wire_args, *key]
         argv += ["--wait-state", str(wait_state), "--sent-log", str(sent), str(path)]
         return self.start(name, argv), sent

@@ -257,6 +257,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--settle", type=float, default=0.0, help="keep recording after, s")
     parser.add_argument(
+        "--sniff-nonce",
+        action="store_true",
+        help="read the robot's nonce from the raw traffic, MAC unchecked (an attacker "
+        "without the key; tests.support.sniffer)",
+    )
+    parser.add_argument(
         "--wait-state",
         type=float,
         default=0.0,
@@ -280,11 +286,25 @@ def main(argv: Iterable[str] | None = None) -> int:
         # always listen: the nonce to echo comes from the latest RobotState
         recorder = StateRecorder(out or open("/dev/null", "w"))  # noqa: SIM115
         transport.subscribe(recorder, (M.RobotState,))
+        sniffer = None
+        if args.sniff_nonce:
+            from tests.support.sniffer import NonceSniffer
+
+            sniffer = NonceSniffer(
+                args.transport,
+                lcm_url=args.lcm_url,
+                can_channel=args.can_channel,
+                prefix=args.channel_prefix,
+            )
         if args.wait_state > 0:
             deadline = time.monotonic() + args.wait_state
-            while recorder.count == 0 and time.monotonic() < deadline:
+            while time.monotonic() < deadline:
                 transport.poll(0.05)
-            if recorder.count == 0:
+                if sniffer is not None:
+                    sniffer.poll()
+                if (sniffer.heard if sniffer is not None else recorder.count) > 0:
+                    break
+            else:
                 print("script_sender: no RobotState received", file=sys.stderr)
                 return 3
         if args.record_only:
@@ -298,7 +318,10 @@ def main(argv: Iterable[str] | None = None) -> int:
                     sent_log.write(json.dumps(line) + "\n")
 
             def heard_nonce() -> int:
-                return recorder.last.nonce if recorder is not None and recorder.last else 0
+                if sniffer is not None:
+                    sniffer.poll()
+                    return sniffer.nonce
+                return recorder.last.nonce if recorder.last else 0
 
             try:
                 sent = run_script(

@@ -65,16 +65,16 @@ def test_nonces_rotate_and_stay_valid_for_the_window_only() -> None:
     assert not window.accepts(0xDEADBEEF, 0.5)  # never issued
 
 
-def test_nonces_in_the_window_differ_in_their_low_four_bits() -> None:
+def test_nonces_in_the_window_differ_in_their_low_three_bits() -> None:
     window = NonceWindow(period_s=0.2, window_s=1.0)
     t = 0.0
     for _ in range(200):
         window.current(t)
-        nibbles = [n & 0xF for n in window.valid(t)]
-        assert len(nibbles) == len(set(nibbles)) <= 7
+        indices = [n & 0x7 for n in window.valid(t)]
+        assert len(indices) == len(set(indices)) <= 7
         t += 0.2
     with pytest.raises(ValueError):
-        NonceWindow(period_s=0.05, window_s=1.0)  # 20 nonces: too many for 4 bits
+        NonceWindow(period_s=0.1, window_s=1.0)  # 12 nonces: too many for 3 bits
 
 
 # --- lease ---------------------------------------------------------------------------------

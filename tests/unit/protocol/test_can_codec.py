@@ -226,13 +226,14 @@ def test_a_frame_cannot_join_another_message_with_the_same_counter() -> None:
 def test_authenticator_layout_matches_cantools() -> None:
     specs = auth_specs(CODEC)
     for role, spec in specs.items():
-        data = spec.encode(counter=5, nonce_idx=0xA, session=0xBEEF, n_frames=11, tag=0xABCDEF1)
+        data = spec.encode(counter=21, nonce_idx=6, session=0xBEEF, n_frames=11, tag=0xABCDEF1)
         decoded = DB.get_message_by_frame_id(spec.frame_id).decode(data)
-        assert (decoded["Counter"], decoded["NonceIdx"], decoded["Session"]) == (5, 10, 0xBEEF)
+        assert (decoded["Counter"], decoded["CounterHigh"]) == (21 & 0xF, 1)
+        assert (decoded["NonceIdx"], decoded["Session"]) == (6, 0xBEEF)
         assert (decoded["NFrames"], decoded["Mac"]) == (11, 0xABCDEF1), role
         assert data[0] == compute_profile2_crc(data, spec.data_id)
         fields = spec.decode(data)
-        assert (fields.counter, fields.nonce_idx, fields.session) == (5, 0xA, 0xBEEF)
+        assert (fields.counter, fields.nonce_idx, fields.session) == (21, 6, 0xBEEF)
         assert (fields.n_frames, fields.tag) == (11, 0xABCDEF1)
     assert specs["daemon"].frame_id > max(
         CODEC.by_id[i].frame_id
@@ -282,7 +283,7 @@ def test_forged_cycles_with_a_valid_crc_are_refused() -> None:
     for frames in (
         _cycle(forged, nonce=nonce),  # no key (the empty-key MAC)
         _cycle(forged, mac=Mac(bytes(range(1, 33))), nonce=nonce),  # another key
-        _cycle(forged, mac=Mac(key), nonce=0x1111111D),  # an old nonce, same low bits
+        _cycle(forged, mac=Mac(key), nonce=0x1111111D),  # an old nonce, same low 3 bits
     ):
         assert not rx.feed(*frames[0]).messages
         with pytest.raises(BadMac):
