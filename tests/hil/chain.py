@@ -30,17 +30,29 @@ WIRES: dict[str, tuple[str, ...]] = {
 Record = dict[str, Any]
 
 
+_READ: dict[Path, tuple[int, list[Record]]] = {}  # path -> (bytes parsed, records)
+
+
 def read_jsonl(path: Path) -> list[Record]:
-    """Complete JSON lines of a file that may still be written to."""
+    """Complete JSON lines of a file that may still be written to (incremental: each call
+    parses only what was appended since the last one, so polling a long recording stays
+    cheap on a loaded machine). Returns a new list."""
     if not path.exists():
         return []
-    records = []
-    for line in path.read_text().splitlines():
+    offset, records = _READ.get(path, (0, []))
+    with path.open("rb") as f:
+        if f.seek(0, 2) < offset:  # the file was rewritten
+            offset, records = 0, []
+        f.seek(offset)
+        chunk = f.read()
+    end = chunk.rfind(b"\n") + 1  # only whole lines; a line being written waits
+    for line in chunk[:end].splitlines():
         try:
             records.append(json.loads(line))
-        except json.JSONDecodeError:  # a line being written right now
-            break
-    return records
+        except json.JSONDecodeError:
+            continue
+    _READ[path] = (offset + end, records)
+    return list(records)
 
 
 def of_type(records: Sequence[Record], type_name: str) -> list[Record]:

@@ -51,6 +51,10 @@ def start_robot(chain: Chain, key: bool = False) -> Path:
     return bus
 
 
+def holds_lease(records) -> bool:
+    return any(b["link"] == "HOLDER" for b in of_type(records, "Heartbeat"))
+
+
 def drive_with_daemon(chain: Chain, bus: Path, trace: Path, name: str = "daemon"):
     daemon = chain.start_daemon(trace, "husky_vx300", name=name)
     sims = [p for p in chain.processes if p.name.startswith("sim") and p.alive()]
@@ -68,11 +72,11 @@ def sim(chain: Chain, name: str = "sim"):
 
 @pytest.fixture(scope="session")
 def outage_trace(husky_reel, hil_dir) -> Path:
-    """The husky reel's left fist held 10 s, then no hand for 1 s, then a fresh fist."""
+    """The husky reel's left fist held 16 s, then no hand for 1 s, then a fresh fist."""
     _, truth = husky_reel
     hold = inputs.hold_frame(truth, "left_fist", 2.5)
     gone = round(3.9 * 30)
-    frames = [*range(hold), *[hold] * 300, *[gone] * 30, *range(hold), *[hold] * 90]
+    frames = [*range(hold), *[hold] * 480, *[gone] * 30, *range(hold), *[hold] * 90]
     return inputs.write_trace(truth, frames, hil_dir / "outage_drive.jsonl")
 
 
@@ -191,7 +195,8 @@ def test_one_future_stamped_forged_datagram_does_not_lock_the_operator_out(chain
 @pytest.mark.parametrize("chain", ["lcm", "can"], indirect=True)
 def test_a_second_sender_cannot_take_over_a_live_operator(chain, long_drive_trace):
     bus = start_robot(chain)
-    daemon = drive_with_daemon(chain, bus, long_drive_trace)
+    daemon = chain.start_daemon(long_drive_trace, "husky_vx300")
+    chain.wait_for(bus, holds_lease, 60, "the daemon holding the lease", [daemon])
     # B1 behaves (zero first) and runs 2 s while the daemon is live, then exits
     b1, b1_sent = chain.start_script(
         "b1", {"rate_hz": 30, "segments": [seg(0.2, STOP), seg(2.0, drive(-0.8))]}
@@ -227,12 +232,18 @@ def test_a_second_sender_cannot_take_over_a_live_operator(chain, long_drive_trac
         f"|v| {max(abs(s['base_v']) for s in orphaned):.3f} until B2's zero "
         f"({zero_at - killed:.1f} s later), then v {min(s['base_v'] for s in taken):.2f}"
     )
-    # (the Husky is at the floor scene's stand by now: it pushes, it does not roll)
+    # (the Husky drives forward or pushes against the floor scene's stand: it never rolls
+    # back, whatever B1 and B2 ask)
     assert all(s["base_v"] > -0.05 for s in while_live)  # never backwards: no takeover
     # the operator kept control throughout (also after B1 had gone): its heartbeats say it
     # holds the lease, the robot never lost its command stream nor asked for a new zero
     assert beats and all(b["link"] == "HOLDER" for b in beats), {b["link"] for b in beats}
-    assert all(s["watchdog"] == "OK" and not s["awaiting_zero"] for s in while_live)
+    lost = [
+        (round(s["recv_wall"] - killed, 3), s["watchdog"], s["awaiting_zero"], s["lease_holder"])
+        for s in while_live
+        if s["watchdog"] != "OK" or s["awaiting_zero"]
+    ]
+    assert not lost, lost
     assert while_live[-1]["rejected"]["not_holder"] > 60
     assert orphaned and all(abs(s["base_v"]) < AT_REST for s in orphaned)
     assert all(s["awaiting_zero"] for s in orphaned[5:])  # B2 holds the lease, not armed
@@ -342,7 +353,7 @@ def test_after_an_outage_the_robot_stays_stopped_until_a_fresh_onset(chain, outa
     bus = start_robot(chain)
     daemon = drive_with_daemon(chain, bus, outage_trace)
     time.sleep(0.3)
-    cut, restored = chain.outage(3.0)  # every packet lost, both ways: the watchdog trips
+    _, restored = chain.outage(3.0)  # every packet lost, both ways: the watchdog trips
     chain.wait_for(
         bus,
         lambda r: any(s["base_v"] > DRIVING_V for s in after(states_of(r), restored + 4.0)),
@@ -355,16 +366,16 @@ def test_after_an_outage_the_robot_stays_stopped_until_a_fresh_onset(chain, outa
     held = [s for s in states if restored + 0.3 <= s["recv_wall"] <= restored + 4.0]
     moved_again = next(s for s in after(states, restored + 4.0) if s["base_v"] > DRIVING_V)
     modes = [m for m in of_type(records, "ModeState") if restored <= m["recv_wall"]]
-    beats = [b for b in of_type(records, "Heartbeat") if cut <= b["recv_wall"]]
+    first_after = after(states, restored)[:3]  # before the daemon's hold re-armed it
     print(
         f"\nHIL outage[{chain.wire}]: 3 s without packets; with the fist still held, max |v| "
         f"{max(abs(s['base_v']) for s in held):.3f} m/s over the 3.7 s after; moved again "
-        f"{moved_again['recv_wall'] - restored:.1f} s after the outage (fresh onset); daemon "
-        f"link states {sorted({b['link'] for b in beats})}"
+        f"{moved_again['recv_wall'] - restored:.1f} s after the outage (fresh onset)"
     )
     assert held and all(abs(s["base_v"]) < AT_REST for s in held)  # the held fist: no resume
     # the daemon released its clutch; motion came back only with a new engagement
     first_move = moved_again["recv_wall"]
     quiet = [m for m in modes if m["recv_wall"] < first_move]
     assert any(m["subsystems"] == 0 for m in quiet)
-    assert {"NO_ROBOT", "AWAITING_ZERO"} & {b["link"] for b in beats}
+    assert any(s["watchdog"] == "TRIPPED" or s["awaiting_zero"] for s in first_after)
+    assert "robot link: no robot heard" in daemon.log().split("publish failed", 1)[-1]
