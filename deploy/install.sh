@@ -11,7 +11,8 @@
 #   3. the MediaPipe models into PREFIX/models (fetched from PyPI, sha256-verified),
 #      or copied from --models-from DIR and verified
 #   4. /etc/gesture-teleop/daemon.toml (kept if it already exists; the new example goes
-#      next to it as daemon.toml.example)
+#      next to it as daemon.toml.example) and the command key gesture-teleop.key (mode
+#      0600, kept if it exists; copy the same file to the robot side)
 #   5. the systemd units (PREFIX substituted), daemon-reload, enable gesture-daemon
 #      (gesture-sim too with --with-sim)
 set -euo pipefail
@@ -165,6 +166,13 @@ if [ ! -e "$ETC/sim.env" ]; then
   run sh -c "printf '%s\n' '# gesture-sim flags (see gesture-sim --help)' \
     'GESTURE_SIM_ARGS=--transport lcm --robot husky_vx300' > '$ETC/sim.env'"
 fi
+# The command key both units load with LoadCredential= (docs/SECURITY.md).
+if [ -e "$ETC/gesture-teleop.key" ]; then
+  echo "    $ETC/gesture-teleop.key exists: kept"
+else
+  run "$DEST/venv/bin/gesture-daemon" keygen "$ETC/gesture-teleop.key"
+fi
+echo "    the robot side needs the same key: copy $SYSCONFDIR/gesture-teleop.key (mode 0600)"
 # Validate the installed config with the installed daemon (exit 2 names a bad key).
 run "$DEST/venv/bin/gesture-daemon" --check-config --config "$ETC/daemon.toml"
 

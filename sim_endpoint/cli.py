@@ -111,8 +111,15 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s gesture-sim %(levelname)s %(message)s",
     )
+    from gesture_teleop.protocol.authority import NO_KEY_WARNING, KeyFileError
+    from gesture_teleop.protocol.transports import key_from_args, transport_from_args
+
+    try:  # before anything loads PyBullet (it prints its banner): a bad key is one line
+        key_from_args(args)
+    except KeyFileError as exc:
+        print(f"gesture-sim: {exc}", file=sys.stderr)
+        return 2
     from gesture_teleop.daemon.systemd import Notifier
-    from gesture_teleop.protocol.transports import transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig
     from gesture_teleop.sim_endpoint.endpoint import Endpoint
 
@@ -134,8 +141,6 @@ def main(argv: list[str] | None = None) -> int:
         )
     except ValueError as exc:
         parser.error(str(exc))
-    from gesture_teleop.protocol.authority import NO_KEY_WARNING, KeyFileError
-
     try:
         transport = transport_from_args(args)
     except KeyFileError as exc:

@@ -75,6 +75,9 @@ def test_units_verify_and_are_hardened(tmp_path: Path) -> None:
         "RestrictAddressFamilies=AF_INET AF_INET6 AF_NETLINK AF_CAN AF_UNIX",
     ):  # fmt: skip
         assert directive in text, directive
+    credential = "LoadCredential=gesture-teleop.key:/etc/gesture-teleop/gesture-teleop.key"
+    for unit in UNITS:  # both sides read the command key as a systemd credential
+        assert credential in (DEPLOY / unit).read_text(), unit
     score = exposure(root, "gesture-daemon.service")
     assert score <= MAX_EXPOSURE
     recorded = re.search(r"exposure level: \*\*([\d.]+)", (REPO / "docs/SECURITY.md").read_text())
@@ -92,7 +95,9 @@ def test_install_dry_run_changes_nothing(tmp_path: Path) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert not root.exists()
-    for step in ("venv", "models fetch", "daemon.toml", "gesture-daemon.service", "enable"):
+    for step in (
+        "venv", "models fetch", "daemon.toml", "keygen", "gesture-daemon.service", "enable",
+    ):  # fmt: skip
         assert step in out.stdout, step
 
 
@@ -122,6 +127,9 @@ def test_install_into_a_temporary_root_is_idempotent(tmp_path: Path) -> None:
     ]  # fmt: skip
     config = root / "etc/gesture-teleop/daemon.toml"
     assert config.read_text() == (DEPLOY / "daemon.toml").read_text()
+    key = root / "etc/gesture-teleop/gesture-teleop.key"
+    assert key.stat().st_mode & 0o777 == 0o600 and len(key.read_bytes()) == 32
+    first_key = key.read_bytes()
     unit = (root / "etc/systemd/system/gesture-daemon.service").read_text()
     assert f"ExecStart={prefix}/venv/bin/gesture-daemon --config" in unit
     assert "/opt/gesture-teleop" not in unit
@@ -133,6 +141,7 @@ def test_install_into_a_temporary_root_is_idempotent(tmp_path: Path) -> None:
     assert second.returncode == 0, second.stderr[-3000:]
     assert "exists: kept" in second.stdout
     assert 'profile = "stretch"' in config.read_text()  # the operator's config survives
+    assert key.read_bytes() == first_key  # ... and so does the key
 
     add_systemd_tree(root)
     result = verify(root)

@@ -82,6 +82,7 @@ def test_bad_config_exits_2_and_sends_nothing(start_daemon, husky_trace, tmp_pat
         ([], {"GESTURE_TELEOP_LOOP_HEARTBEAT_RATE_HZ": "often"}, "loop.heartbeat_rate_hz"),
         (["--gain", "base.v_max=-1"], {}, "base.v_max"),
         (["--source", str(tmp_path / "missing.mp4")], {}, "source.spec"),
+        (["--key-file", str(tmp_path / "no.key")], {}, "transport.key_file"),
     ]
     for args, env, key in cases:
         daemon = start_daemon("--source", str(husky_trace), *args, env=env, notify=False)

@@ -40,7 +40,24 @@ def test_sim_notifies_ready_watchdog_and_stopping(tmp_path) -> None:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=10) == 0, proc.stderr.read()
         listener.wait_for("STOPPING=1", timeout=2)
+        # no key: commands are not authenticated, and the status says so loudly
+        assert any("NO KEY" in text for text in listener.texts("STATUS=")), listener.messages
     finally:
         if proc.poll() is None:
             proc.kill()
         listener.close()
+
+
+def test_sim_with_a_bad_key_file_exits_2_with_one_line(tmp_path) -> None:
+    loose = tmp_path / "key"
+    loose.write_bytes(os.urandom(32))
+    loose.chmod(0o644)
+    for key, words in ((loose, "lets others read"), (tmp_path / "missing", "not found")):
+        proc = subprocess.run(
+            [*SIM, "--transport", "inproc", "--robot", "stretch", "--key-file", str(key)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and words in lines[0], proc.stderr
