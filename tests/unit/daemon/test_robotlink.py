@@ -1,0 +1,196 @@
+"""RobotLink (RobotState in) and the loop's authority rules, against a robot-side node built
+from the protocol's own RobotAuthority (the gate a real robot bridge runs), over inproc."""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+from gesture_teleop.daemon.config import DaemonConfig, LoopConfig, SourceConfig
+from gesture_teleop.daemon.loop import TeleopLoop
+from gesture_teleop.daemon.perception.types import Gesture
+from gesture_teleop.daemon.pipeline import build_perception
+from gesture_teleop.daemon.policy import build_policy
+from gesture_teleop.daemon.publisher import Publisher
+from gesture_teleop.daemon.robotlink import RobotLink
+from gesture_teleop.daemon.service import build_feed
+from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.protocol.authority import RobotAuthority
+from gesture_teleop.protocol.messages import (
+    BaseVelocity,
+    Heartbeat,
+    LinkStatus,
+    ModeState,
+    RobotState,
+)
+from gesture_teleop.protocol.transports import open_transport
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_link_status_follows_what_the_robot_says() -> None:
+    bus = uuid.uuid4().hex
+    clock = Clock()
+    with (
+        open_transport("inproc", bus=bus) as daemon,
+        open_transport("inproc", bus=bus) as robot,
+    ):
+        link = RobotLink(daemon, clock=clock)
+        assert link.status() is LinkStatus.NO_ROBOT and link.nonce() == 0
+        assert link.latest is None and link.age() is None
+
+        def say(seq: int, **fields) -> None:
+            robot.publish(RobotState(seq=seq, nonce=0xABC, **fields))
+            link.poll()
+
+        say(1)
+        assert link.status() is LinkStatus.FREE and link.nonce() == 0xABC
+        say(2, lease_holder=link.session)
+        assert link.status() is LinkStatus.HOLDER and link.holds_lease()
+        say(3, lease_holder=link.session, awaiting_zero=True)
+        assert link.status() is LinkStatus.AWAITING_ZERO and link.awaiting_zero()
+        say(4, lease_holder=12345)
+        assert link.status() is LinkStatus.OTHER_OPERATOR and link.other_operator()
+        view = link.view()
+        assert view.text == "another operator has control" and not view.commands_obeyed
+        clock.t += 0.9  # nothing heard for longer than a nonce stays good
+        assert link.status() is LinkStatus.NO_ROBOT and link.nonce() == 0
+        assert link.view().age_s == pytest.approx(0.9) and link.latest.seq == 4
+
+
+def test_a_robot_with_another_key_is_not_heard() -> None:
+    bus = uuid.uuid4().hex
+    with (
+        open_transport("inproc", bus=bus) as daemon,
+        open_transport("inproc", bus=bus, key=bytes(range(1, 33))) as robot,
+    ):
+        link = RobotLink(daemon)
+        robot.publish(RobotState(seq=1, nonce=7))
+        link.poll()
+        assert link.status() is LinkStatus.NO_ROBOT and daemon.rejects.bad_mac == 1
+
+
+class RobotBridge:
+    """A robot-side node: RobotAuthority as its transport's gate, RobotState at 50 Hz with
+    the nonce and lease; it records the BaseVelocity it accepts."""
+
+    def __init__(self, bus: str) -> None:
+        self.transport = open_transport("inproc", bus=bus)
+        self.authority = RobotAuthority(keyed=False, lease_timeout_s=0.25)
+        self.transport.set_gate(self.authority)
+        self.accepted: list[tuple[float, BaseVelocity]] = []
+        self.transport.subscribe(self._on, (BaseVelocity, ModeState, Heartbeat))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _on(self, msg) -> None:
+        if isinstance(msg, BaseVelocity):
+            self.accepted.append((time.monotonic(), msg))
+
+    def _run(self) -> None:
+        seq = 0
+        while not self._stop.is_set():
+            state = self.authority.state()
+            seq += 1
+            self.transport.publish(
+                RobotState(
+                    seq=seq,
+                    nonce=state.nonce,
+                    lease_holder=state.lease_holder,
+                    awaiting_zero=state.awaiting_zero,
+                ),
+                nonce=state.nonce,
+            )
+            deadline = time.monotonic() + 0.02
+            while (left := deadline - time.monotonic()) > 0:
+                self.transport.poll(left)
+
+    def __enter__(self) -> RobotBridge:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.transport.close()
+
+
+@pytest.fixture(scope="module")
+def drive_trace(tmp_path_factory) -> Path:
+    """No hand, a left fist that rises (the husky base drives forward) and stays up 2 s."""
+    trace = Trace(fps=30)
+    trace.nothing(0.3)
+    trace.hold(0.4, left=HandSpec(Gesture.CLOSED_FIST, (0.3, 0.6)))
+    trace.move(0.6, left=HandSpec(Gesture.CLOSED_FIST, (0.3, 0.6), to=(0.3, 0.45)))
+    trace.hold(2.5, left=HandSpec(Gesture.CLOSED_FIST, (0.3, 0.45)))
+    return trace.write_jsonl(tmp_path_factory.mktemp("trace") / "drive.jsonl")
+
+
+def _loop(trace: Path, transport, link: RobotLink | None) -> TeleopLoop:
+    config = DaemonConfig(source=SourceConfig(spec=str(trace)), loop=LoopConfig())
+    return TeleopLoop(
+        build_feed(config),
+        build_perception(config, needs_pose=False, needs_trackers=False),
+        build_policy("husky_vx300"),
+        Publisher(transport, link),
+        config.loop,
+        link=link,
+    )
+
+
+def test_without_a_robot_the_loop_sends_holds_only(drive_trace) -> None:
+    bus = uuid.uuid4().hex
+    with (
+        open_transport("inproc", bus=bus) as daemon,
+        open_transport("inproc", bus=bus) as listener,
+    ):
+        got: list = []
+        listener.subscribe(got.append, (BaseVelocity, Heartbeat))
+        loop = _loop(drive_trace, daemon, RobotLink(daemon))
+        assert loop.run() == 0
+        listener.poll(0.0)
+    base = [m for m in got if isinstance(m, BaseVelocity)]
+    assert len(base) > 60 and all(m.valid and m.v == 0.0 for m in base)
+    beats = [m for m in got if isinstance(m, Heartbeat)]
+    assert beats and all(b.link is LinkStatus.NO_ROBOT for b in beats)
+
+
+def test_the_holder_drives_and_a_robot_awaiting_zero_releases_the_clutch(drive_trace) -> None:
+    bus = uuid.uuid4().hex
+    with RobotBridge(bus) as robot, open_transport("inproc", bus=bus) as daemon:
+        link = RobotLink(daemon)
+        loop = _loop(drive_trace, daemon, link)
+        tripped: list[float] = []
+
+        def trip_while_driving() -> None:  # the robot's watchdog trips mid-drive
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline:
+                if any(m.v > 0.1 for _, m in robot.accepted):
+                    time.sleep(0.3)
+                    tripped.append(time.monotonic())
+                    robot.authority.require_zero("watchdog trip (test)")
+                    return
+                time.sleep(0.01)
+
+        tripper = threading.Thread(target=trip_while_driving, daemon=True)
+        tripper.start()
+        assert loop.run() == 0
+        tripper.join(timeout=2)
+    assert tripped, "the daemon never drove"
+    drove = [m.v for t, m in robot.accepted if t < tripped[0]]
+    after = [m.v for t, m in robot.accepted if t > tripped[0] + 0.1]
+    assert max(drove) > 0.1  # the lease holder's commands were obeyed
+    # the fist is still held, but the robot asked for a zero: the daemon released its
+    # clutch and never drove again without a fresh engagement
+    assert after and all(v == 0.0 for v in after)
+    assert robot.transport.rejects.awaiting_zero <= 3  # at most the cycles in flight
+    assert robot.transport.rejects.not_holder == 0
