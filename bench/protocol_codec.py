@@ -1,41 +1,89 @@
-"""Codec speed: encode + decode time per message type, for the LCM and CAN codecs.
+"""Codec speed: encode + decode per message type, without and with the MAC, on both codecs.
 
     .venv/bin/python bench/protocol_codec.py [--iterations N]
 
-Prints the median over batches of one encode + one decode (LCM: bytes; CAN: all
-frames of the message, with CRC, range and set checks), in microseconds: CPU time
-of this process (not inflated by other processes on a shared machine) and wall time.
-Target: base velocity < 20 us on either codec.
+Prints the median over batches of one round trip, in microseconds of CPU time of this
+process (not inflated by other processes on a shared machine), per message type:
+
+* LCM plain: encode (mac field zeroed) + decode; LCM signed: encode + HMAC-SHA256/128 +
+  decode + MAC check, what every LCM message costs since protocol version 2;
+* CAN plain: encode + stateless decode of the frames (CRC, ranges, set checks); CAN signed:
+  the frames plus the authenticator frame (HMAC-SHA256/28 over the cycle) and the full
+  receive path (`CycleReceiver`: CRC, sets, MAC check, E2E counter per sender), one
+  message per cycle (a daemon's cycle carries 4-6: the authenticator is shared).
+
+Targets: BaseVelocity round trip < 20 us on either codec; the MAC adds <= 5 us to it.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import os
 import platform
 import statistics
 import time
 
-from gesture_teleop.protocol.can_codec import CanCodec
+from gesture_teleop.protocol.authority import Mac
+from gesture_teleop.protocol.can_codec import CanCodec, CycleReceiver, auth_specs, encode_cycle
+from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.lcm_codec import LcmCodec
+from gesture_teleop.protocol.messages import RobotState
 from gesture_teleop.protocol.roundtrip import sample_messages
 
 TARGET_US = 20.0
+MAC_TARGET_US = 5.0
 BATCH = 50
+KEY = bytes(range(1, 33))
 
 
-def median_us(fn, iterations: int) -> tuple[float, float, float]:
-    """(CPU-time median, wall-time median, best batch) of one call, in us, per BATCH calls."""
+def median_us(fn, iterations: int) -> float:
+    """CPU-time median of one call, in us, over batches of BATCH calls."""
     for _ in range(BATCH):  # warm up
         fn()
-    cpu, wall = [], []
+    cpu = []
     for _ in range(max(1, iterations // BATCH)):
-        c0, w0 = time.process_time_ns(), time.perf_counter_ns()
+        c0 = time.process_time_ns()
         for _ in range(BATCH):
             fn()
         cpu.append((time.process_time_ns() - c0) / BATCH / 1000)
-        wall.append((time.perf_counter_ns() - w0) / BATCH / 1000)
-    return statistics.median(cpu), statistics.median(wall), min(cpu)
+    return statistics.median(cpu)
+
+
+def lcm_round_trips(msg):
+    plain, signed = LcmCodec(), LcmCodec(mac=Mac(KEY))
+    channel = channel_name(type(msg))
+
+    def unsigned() -> None:
+        LcmCodec.unpack(plain.encode_unsigned(msg, nonce=0x1234))
+
+    def with_mac() -> None:
+        frame = LcmCodec.unpack(signed.encode(msg, nonce=0x1234, channel=channel))
+        assert signed.verify(frame, channel)
+
+    return unsigned, with_mac
+
+
+def can_round_trips(msg):
+    codec, mac = CanCodec(), Mac(KEY)
+    auth = auth_specs(codec)["robot" if isinstance(msg, RobotState) else "daemon"]
+    receiver = CycleReceiver(codec, mac)
+    # the E2E counter must move from one cycle to the next: messages with seq 0..15
+    msgs = itertools.cycle([dataclasses.replace(msg, seq=seq) for seq in range(16)])
+    now_us = msg.stamp_us
+
+    def unsigned() -> None:
+        codec.decode(codec.encode(msg), now_us)
+
+    def with_mac() -> None:
+        m = next(msgs)
+        frames = encode_cycle(codec, [m], mac=mac, session=7, nonce=0, counter=0, auth=auth)
+        for frame_id, data in frames:
+            received = receiver.feed(frame_id, data, now_us)
+        assert len(received.messages) == 1
+
+    return unsigned, with_mac
 
 
 def main() -> int:
@@ -44,32 +92,32 @@ def main() -> int:
     args = parser.parse_args()
     lcm_codec, can_codec = LcmCodec(), CanCodec()
     print(
-        f"python {platform.python_version()} on {platform.machine()}, {args.iterations} iterations"
+        f"python {platform.python_version()} on {platform.machine()}, {args.iterations} "
+        "iterations, CPU us per round trip (median of batches)"
     )
     print(
-        f"{'message':<14} {'LCM cpu/wall us':>16} {'bytes':>6} "
-        f"{'CAN cpu/wall us':>16} {'frames':>7}"
+        f"{'message':<14} {'LCM plain':>9} {'signed':>7} {'MAC':>5} {'bytes':>6}   "
+        f"{'CAN plain':>9} {'signed':>7} {'MAC':>5} {'frames':>6}"
     )
-    results, best = {}, {}
+    results = {}
     for msg in sample_messages(1):
-        now_us = msg.stamp_us
-        lcm_us = median_us(lambda m=msg: lcm_codec.decode(lcm_codec.encode(m)), args.iterations)
-        can_us = median_us(
-            lambda m=msg, t=now_us: can_codec.decode(can_codec.encode(m), t), args.iterations
-        )
+        lcm_plain, lcm_signed = (median_us(f, args.iterations) for f in lcm_round_trips(msg))
+        can_plain, can_signed = (median_us(f, args.iterations) for f in can_round_trips(msg))
         name = type(msg).__name__
-        results[name] = (lcm_us[0], can_us[0])
-        best[name] = (lcm_us[2], can_us[2])
+        results[name] = (lcm_plain, lcm_signed, can_plain, can_signed)
         print(
-            f"{name:<14} {lcm_us[0]:>8.1f}/{lcm_us[1]:<7.1f} {len(lcm_codec.encode(msg)):>6} "
-            f"{can_us[0]:>8.1f}/{can_us[1]:<7.1f} {len(can_codec.encode(msg)):>7}"
+            f"{name:<14} {lcm_plain:>9.1f} {lcm_signed:>7.1f} {lcm_signed - lcm_plain:>5.1f} "
+            f"{len(lcm_codec.encode(msg)):>6}   {can_plain:>9.1f} {can_signed:>7.1f} "
+            f"{can_signed - can_plain:>5.1f} {len(can_codec.encode(msg)) + 1:>6}"
         )
-    lcm_us, can_us = results["BaseVelocity"]
-    verdict = "met" if max(lcm_us, can_us) < TARGET_US else "MISSED"
+    lcm_plain, lcm_signed, can_plain, can_signed = results["BaseVelocity"]
+    worst = max(lcm_signed, can_signed)
+    mac = max(lcm_signed - lcm_plain, can_signed - can_plain)
     print(
-        f"BaseVelocity target < {TARGET_US:.0f} us (median CPU time): LCM {lcm_us:.1f}, "
-        f"CAN {can_us:.1f} -> {verdict}; best batch: LCM {best['BaseVelocity'][0]:.1f}, "
-        f"CAN {best['BaseVelocity'][1]:.1f}"
+        f"BaseVelocity signed round trip < {TARGET_US:.0f} us: LCM {lcm_signed:.1f}, CAN "
+        f"{can_signed:.1f} -> {'met' if worst < TARGET_US else 'MISSED'}; the MAC adds "
+        f"LCM {lcm_signed - lcm_plain:.1f}, CAN {can_signed - can_plain:.1f} us (target <= "
+        f"{MAC_TARGET_US:.0f}) -> {'met' if mac <= MAC_TARGET_US else 'MISSED'}"
     )
     print(f"load average: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
     return 0

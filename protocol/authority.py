@@ -33,6 +33,7 @@ import hmac
 import os
 import secrets
 import stat
+import struct
 import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable, Mapping
@@ -68,6 +69,7 @@ LCM_DOMAIN = b"gesture-teleop/2 lcm\0"
 CAN_DOMAIN = b"gesture-teleop/2 can\0"
 SESSIONS_KEPT = 256  # CAN: (session, nonce) pairs whose used cycle counters are remembered
 RETIRED_KEPT = 64
+_CAN_HEAD = struct.Struct(">HIB")  # session, nonce, cycle counter
 
 
 class KeyFileError(ValueError):
@@ -155,7 +157,7 @@ class Mac:
     """HMAC-SHA256 with the configured key, or with an empty key when there is none
     (integrity and nonce binding only). One instance per process."""
 
-    __slots__ = ("_base", "keyed")
+    __slots__ = ("_base", "_channels", "keyed")
 
     def __init__(self, key: bytes | None = None) -> None:
         if key is not None and len(key) != KEY_BYTES:
@@ -164,31 +166,42 @@ class Mac:
             # HMAC pads keys with zeros: an all-zero key is the empty (public) key
             raise KeyFileError("an all-zero key is no key at all")
         self.keyed = key is not None
-        # hmac.new once, then copy(): the key schedule is not redone per message
+        # hmac.new once, then copy(): the key schedule is not redone per message; per LCM
+        # channel the state after its domain and name is kept too (one update per message)
         self._base = hmac.new(key or b"", digestmod=hashlib.sha256)
+        self._channels: dict[str, hmac.HMAC] = {}
 
-    def _digest(self, *parts: bytes) -> bytes:
-        h = self._base.copy()
-        for part in parts:
-            h.update(part)
-        return h.digest()
+    def _channel(self, channel: str) -> hmac.HMAC:
+        state = self._channels.get(channel)
+        if state is None:
+            state = self._base.copy()
+            state.update(LCM_DOMAIN + channel.encode() + b"\0")
+            if len(self._channels) < 256:
+                self._channels[channel] = state
+        return state
 
-    def lcm(self, channel: str, zeroed: bytes) -> bytes:
+    def lcm(self, channel: str, *zeroed: bytes) -> bytes:
         """The 16-byte tag of an LCM message: over the channel name and the whole encoding
         (fingerprint = type, header = session, seq, stamp, valid, nonce; payload) with the
-        mac field zeroed."""
-        return self._digest(LCM_DOMAIN, channel.encode(), b"\0", zeroed)[:LCM_MAC_BYTES]
+        mac field zeroed (given whole, or in pieces)."""
+        h = self._channel(channel).copy()
+        for part in zeroed:
+            h.update(part)
+        return h.digest()[:LCM_MAC_BYTES]
 
     def can(self, session: int, nonce: int, counter: int, frames: Iterable[tuple[int, bytes]]):
         """The 28-bit tag of a CAN cycle: session, nonce, cycle counter and every covered
         frame (id + 8 data bytes, which carry each message's E2E counter), in send order."""
-        head = CAN_DOMAIN + session.to_bytes(2, "big") + nonce.to_bytes(4, "big")
-        body = b"".join(fid.to_bytes(2, "big") + bytes(data) for fid, data in frames)
-        tag = self._digest(head, bytes((counter,)), body)
-        return int.from_bytes(tag[:4], "big") >> (32 - CAN_MAC_BITS)
+        parts = [CAN_DOMAIN, _CAN_HEAD.pack(session, nonce, counter)]
+        for fid, data in frames:
+            parts.append(fid.to_bytes(2, "big"))
+            parts.append(data)
+        h = self._base.copy()
+        h.update(b"".join(parts))
+        return int.from_bytes(h.digest()[:4], "big") >> (32 - CAN_MAC_BITS)
 
-    def check_lcm(self, channel: str, zeroed: bytes, tag: bytes) -> bool:
-        return hmac.compare_digest(self.lcm(channel, zeroed), tag)
+    def check_lcm(self, channel: str, tag: bytes, *zeroed: bytes) -> bool:
+        return hmac.compare_digest(self.lcm(channel, *zeroed), tag)
 
 
 # --- what a receiver knows about a message's sender ----------------------------------------

@@ -23,7 +23,7 @@ from __future__ import annotations
 import secrets
 import time
 from collections import OrderedDict, deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from functools import cache
@@ -857,21 +857,21 @@ class CycleReceiver:
         covered.reverse()
         return covered
 
-    def _candidates(self, nonce_idx: int, covered: Sequence[Completed]) -> list[int]:
-        found: list[int] = []
+    def _candidates(self, nonce_idx: int, covered: Sequence[Completed]) -> Iterator[int]:
+        """Nonces whose low bits are `nonce_idx`: carried by a RobotState in the cycle, the
+        gate's own (the robot's), heard lately, and 0 (none)."""
+        tried: list[int] = []
         for done in covered:
             if done.msg_type is RobotState:
-                found.append(int(done.signals[NONCE_FRAME]["Nonce"]))
-        found.extend(self._nonces())
-        found.extend(self._heard)
-        found.append(0)
-        seen: set[int] = set()
-        out = []
-        for nonce in found:
-            if (nonce & NONCE_INDEX_MASK) == nonce_idx and nonce not in seen:
-                seen.add(nonce)
-                out.append(nonce)
-        return out
+                nonce = int(done.signals[NONCE_FRAME]["Nonce"])
+                if (nonce & NONCE_INDEX_MASK) == nonce_idx:
+                    tried.append(nonce)
+                    yield nonce
+        for source in (self._nonces(), self._heard, (0,)):
+            for nonce in source:
+                if (nonce & NONCE_INDEX_MASK) == nonce_idx and nonce not in tried:
+                    tried.append(nonce)
+                    yield nonce
 
     def _authenticate(self, auth: AuthFields) -> Received:
         covered = self._covered(auth.n_frames) if auth.n_frames else None

@@ -283,6 +283,12 @@ class LcmCodec:
 
     def encode(self, msg: Message, *, nonce: int = 0, channel: str | None = None) -> bytes:
         """Validate, encode and sign. `channel` defaults to the type's default channel."""
+        data = self.encode_unsigned(msg, nonce=nonce)
+        tag = self.mac.lcm(channel or channel_name(type(msg)), data)
+        return data[:MAC_OFFSET] + tag + data[PAYLOAD_OFFSET:]
+
+    def encode_unsigned(self, msg: Message, *, nonce: int = 0) -> bytes:
+        """Validate and encode with the mac field zeroed (what the MAC is computed over)."""
         binding = BINDINGS.get(type(msg))
         if binding is None:
             raise TypeError(f"not a protocol message: {type(msg).__name__}")
@@ -291,9 +297,7 @@ class LcmCodec:
         wire = binding.wire_type()
         wire.header = _header(msg, self.session, nonce)
         binding.encode(msg, wire)
-        data = wire.encode()
-        tag = self.mac.lcm(channel or channel_name(type(msg)), data)
-        return data[:MAC_OFFSET] + tag + data[PAYLOAD_OFFSET:]
+        return wire.encode()
 
     @staticmethod
     def unpack(data: bytes, expected_type: type | None = None) -> LcmFrame:
@@ -328,5 +332,7 @@ class LcmCodec:
 
     def verify(self, frame: LcmFrame, channel: str) -> bool:
         """Does the frame's MAC verify with this codec's key, on this channel?"""
-        zeroed = frame.data[:MAC_OFFSET] + ZERO_MAC + frame.data[PAYLOAD_OFFSET:]
-        return self.mac.check_lcm(channel, zeroed, frame.tag)
+        data = memoryview(frame.data)
+        return self.mac.check_lcm(
+            channel, frame.tag, data[:MAC_OFFSET], ZERO_MAC, data[PAYLOAD_OFFSET:]
+        )

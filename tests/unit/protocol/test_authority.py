@@ -124,7 +124,7 @@ def test_macs_depend_on_key_and_every_input() -> None:
     a, b, none = Mac(bytes(range(32))), Mac(bytes(range(1, 33))), Mac()
     assert a.keyed and not none.keyed
     tag = a.lcm("GT_BASE_VELOCITY", b"payload")
-    assert len(tag) == 16 and a.check_lcm("GT_BASE_VELOCITY", b"payload", tag)
+    assert len(tag) == 16 and a.check_lcm("GT_BASE_VELOCITY", tag, b"payload")
     assert tag != b.lcm("GT_BASE_VELOCITY", b"payload") != none.lcm("GT_BASE_VELOCITY", b"payload")
     assert tag != a.lcm("GT_BASE_VELOCITYX", b"payload")
     frames = [(0x100, bytes(8)), (0x140, bytes(range(8)))]
