@@ -8,7 +8,10 @@
 `receive` prints READY once subscribed, then one JSON line: what arrived (type,
 seq, in order), the reject counters and whether every payload matched what
 `sample_messages` defines. `publish` sends `sample_messages(R)`. `ping` sends
-BaseVelocity and times the Gripper that `echo` answers with (round trip).
+BaseVelocity and times the Gripper that `echo` answers with (round trip); with
+`--cycle` the BaseVelocity goes out first in a daemon-like command cycle (base, arm,
+hand, mode: on CAN one authenticator covers all of it, so the echo sees the base only
+once the cycle is complete).
 Used by `make demo`, the two-process tests and bench/protocol_latency.py.
 """
 
@@ -191,8 +194,16 @@ def _ping(args: argparse.Namespace) -> int:
     rtts_us: list[float] = []
     lost = 0
     for seq in range(1, args.rounds + 1):
+        stamp = time.time_ns() // 1000
+        cycle = [BaseVelocity(v=0.1, seq=seq, stamp_us=stamp)]
+        if args.cycle:
+            cycle += [
+                ArmTarget(mode=ArmMode.CARTESIAN, ee_position=(0.4, 0.0, 0.3), seq=seq),
+                HandJoints(seq=seq),
+                ModeState(mode=TeleopMode.ACTIVE, subsystems=1, seq=seq),
+            ]
         sent = time.perf_counter_ns()
-        transport.publish(BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000))
+        transport.publish_cycle(cycle)
         deadline = time.monotonic() + 0.5
         while seq not in answers and time.monotonic() < deadline:
             transport.poll(0.05)
@@ -204,6 +215,7 @@ def _ping(args: argparse.Namespace) -> int:
     rtts_us.sort()
     summary = {
         "transport": transport.name,
+        "cycle": args.cycle,
         "rounds": args.rounds,
         "lost": lost,
         "rtt_median_us": statistics.median(rtts_us) if rtts_us else None,
@@ -226,6 +238,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--count", type=int, default=0, help="receive: stop after N messages")
         p.add_argument("--timeout", type=float, default=10.0, help="receive/echo: give up after")
         p.add_argument("--interval", type=float, default=0.001, help="publish: s between sends")
+        p.add_argument(
+            "--cycle", action="store_true", help="ping: the base in a full command cycle"
+        )
     args = parser.parse_args(argv)
     return {"receive": _receive, "publish": _publish, "echo": _echo, "ping": _ping}[args.role](args)
 

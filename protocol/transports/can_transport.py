@@ -25,6 +25,7 @@ from gesture_teleop.protocol.can_codec import (
     MAX_CYCLE_FRAMES,
     CanCodec,
     CycleReceiver,
+    Received,
     auth_specs,
     encode_cycle,
     new_can_session,
@@ -36,7 +37,7 @@ from gesture_teleop.protocol.errors import (
     RejectTally,
     UnknownType,
 )
-from gesture_teleop.protocol.messages import Message, RejectCounters, RobotState
+from gesture_teleop.protocol.messages import BaseVelocity, Message, RejectCounters, RobotState
 from gesture_teleop.protocol.transports import DEFAULT_CAN_CHANNEL, DEFAULT_CAN_INTERFACE
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import Subscriptions
@@ -83,6 +84,8 @@ class CanTransport(Transport):
         self._subscriptions = Subscriptions()
         self._published_ids: set[int] = set()
         self._published_types: set[type] = set()
+        self._auth_ids = {spec.frame_id for spec in self._auth.values()}
+        self._skipped = False  # frames of our own types arrived since the last authenticator
         self._fd = self._bus_fileno()
         self._queue: deque[can.Message] = deque()
         self._closed = threading.Event()
@@ -116,8 +119,10 @@ class CanTransport(Transport):
         self.publish_cycle((msg,), nonce=nonce)
 
     def publish_cycle(self, msgs: Sequence[Message], *, nonce: int = 0) -> None:
-        """The messages' frames back to back, then one authenticator frame covering them
-        (a cycle wider than 15 frames is split into several authenticated cycles)."""
+        """The messages' frames back to back, then one authenticator frame covering them.
+        A BaseVelocity closes its cycle (the base twist must not wait for the arm and hand
+        frames behind it: it costs one authenticator frame more per command set), and a
+        cycle wider than 15 frames is split."""
         for chunk in self._chunks(msgs):
             role = "robot" if any(isinstance(m, RobotState) for m in chunk) else "daemon"
             auth = self._auth[role]
@@ -134,7 +139,6 @@ class CanTransport(Transport):
                 if type(msg) not in self._published_types:
                     self._published_types.add(type(msg))
                     self._published_ids.update(self._codec.frame_ids(type(msg)))
-            self._published_ids.add(auth.frame_id)
             for frame_id, data in frames:
                 message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
                 try:
@@ -152,6 +156,9 @@ class CanTransport(Transport):
                 size = 0
             chunks[-1].append(msg)
             size += n
+            if isinstance(msg, BaseVelocity):
+                chunks.append([])
+                size = 0
         return [c for c in chunks if c]
 
     def publish_raw(self, frame_id: int, data: bytes, is_extended_id: bool = False) -> None:
@@ -216,20 +223,14 @@ class CanTransport(Transport):
         """Process one received frame as `poll` does (None: undecodable bus input); returns
         how many messages it dispatched (an authenticator frame releases its cycle)."""
         try:
-            if frame is None:
-                raise Malformed("undecodable frame from the bus")
-            if frame.is_error_frame or frame.is_remote_frame:
-                raise Malformed("error or remote frame")
-            if frame.is_extended_id or frame.is_fd:
-                raise UnknownType(f"extended or FD frame id {frame.arbitration_id:#x}")
-            if frame.arbitration_id in self._published_ids:
-                return 0  # our own traffic looped back (and other senders of our ids)
-            received = self._receiver.feed(frame.arbitration_id, bytes(frame.data))
+            received = self._receive(frame)
         except RejectedMessage as error:
             self._count(error)
             return 0
         except Exception as error:  # a decoder bug must not kill the receive loop
             self._tally.count(Malformed(f"{type(error).__name__}: {error}"))
+            return 0
+        if received is None:
             return 0
         for _ in range(received.dropped):
             self._tally.count(BadMac("a frame set no authenticator covered"))
@@ -247,6 +248,29 @@ class CanTransport(Transport):
             self._subscriptions.dispatch(msg)
             dispatched += 1
         return dispatched
+
+    def _receive(self, frame: can.Message | None) -> Received | None:
+        if frame is None:
+            raise Malformed("undecodable frame from the bus")
+        if frame.is_error_frame or frame.is_remote_frame:
+            raise Malformed("error or remote frame")
+        if frame.is_extended_id or frame.is_fd:
+            raise UnknownType(f"extended or FD frame id {frame.arbitration_id:#x}")
+        frame_id, data = frame.arbitration_id, bytes(frame.data)
+        if frame_id in self._published_ids:
+            self._skipped = True
+            return None  # our own traffic looped back (or another sender of our types)
+        if frame_id not in self._auth_ids:
+            return self._receiver.feed(frame_id, data)
+        skipped, self._skipped = self._skipped, False
+        if len(data) == 8 and data[2] | data[3] << 8 == self._session:
+            return None  # our own authenticator looped back
+        try:
+            return self._receiver.feed(frame_id, data)
+        except BadMac:
+            if skipped:  # another sender's cycle of types we send ourselves: not ours
+                return None
+            raise
 
     def _count(self, error: RejectedMessage) -> None:
         self._tally.count(error)
