@@ -71,6 +71,17 @@ def sim(chain: Chain, name: str = "sim"):
 
 
 @pytest.fixture(scope="session")
+def twice_trace(husky_reel, hil_dir) -> Path:
+    """The short drive's fist (onset, up, held 0.5 s), no hand for 1 s, and again: a run
+    that drives at least once however late a loaded machine starts the daemon."""
+    _, truth = husky_reel
+    hold = inputs.hold_frame(truth, "left_fist", 2.0)
+    gone = round(3.9 * 30)
+    drive = [*range(hold + 15), *[gone] * 30]
+    return inputs.write_trace(truth, [*drive, *drive], hil_dir / "twice_drive.jsonl")
+
+
+@pytest.fixture(scope="session")
 def outage_trace(husky_reel, hil_dir) -> Path:
     """The husky reel's left fist held 16 s, then no hand for 1 s, then a fresh fist."""
     _, truth = husky_reel
@@ -122,12 +133,12 @@ for event in log:
 
 
 @pytest.mark.parametrize("chain", ["lcm", "can"], indirect=True)
-def test_replay_of_a_recorded_run_moves_a_fresh_robot_0_m(chain, short_drive_trace):
+def test_replay_of_a_recorded_run_moves_a_fresh_robot_0_m(chain, twice_trace):
     bus = start_robot(chain)
     capture_path = chain.dir / ("capture.lcmlog" if chain.wire == "lcm" else "capture.log")
     capture = _capture(chain, capture_path)
     time.sleep(1.0)
-    daemon = chain.start_daemon(short_drive_trace, "husky_vx300")
+    daemon = chain.start_daemon(twice_trace, "husky_vx300")
     assert daemon.popen.wait(timeout=90) == 0, chain.logs()
     time.sleep(0.5)
     capture.stop()
