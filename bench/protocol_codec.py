@@ -38,8 +38,8 @@ BATCH = 50
 KEY = bytes(range(1, 33))
 
 
-def median_us(fn, iterations: int) -> float:
-    """CPU-time median of one call, in us, over batches of BATCH calls."""
+def median_us(fn, iterations: int) -> tuple[float, float]:
+    """(CPU-time median, best batch) of one call, in us, over batches of BATCH calls."""
     for _ in range(BATCH):  # warm up
         fn()
     cpu = []
@@ -48,7 +48,7 @@ def median_us(fn, iterations: int) -> float:
         for _ in range(BATCH):
             fn()
         cpu.append((time.process_time_ns() - c0) / BATCH / 1000)
-    return statistics.median(cpu)
+    return statistics.median(cpu), min(cpu)
 
 
 def lcm_round_trips(msg):
@@ -99,12 +99,17 @@ def main() -> int:
         f"{'message':<14} {'LCM plain':>9} {'signed':>7} {'MAC':>5} {'bytes':>6}   "
         f"{'CAN plain':>9} {'signed':>7} {'MAC':>5} {'frames':>6}"
     )
-    results = {}
+    results, best = {}, {}
     for msg in sample_messages(1):
-        lcm_plain, lcm_signed = (median_us(f, args.iterations) for f in lcm_round_trips(msg))
-        can_plain, can_signed = (median_us(f, args.iterations) for f in can_round_trips(msg))
+        (lcm_plain, lp), (lcm_signed, ls) = (
+            median_us(f, args.iterations) for f in lcm_round_trips(msg)
+        )
+        (can_plain, cp), (can_signed, cs) = (
+            median_us(f, args.iterations) for f in can_round_trips(msg)
+        )
         name = type(msg).__name__
         results[name] = (lcm_plain, lcm_signed, can_plain, can_signed)
+        best[name] = (lp, ls, cp, cs)
         print(
             f"{name:<14} {lcm_plain:>9.1f} {lcm_signed:>7.1f} {lcm_signed - lcm_plain:>5.1f} "
             f"{len(lcm_codec.encode(msg)):>6}   {can_plain:>9.1f} {can_signed:>7.1f} "
@@ -118,6 +123,11 @@ def main() -> int:
         f"{can_signed:.1f} -> {'met' if worst < TARGET_US else 'MISSED'}; the MAC adds "
         f"LCM {lcm_signed - lcm_plain:.1f}, CAN {can_signed - can_plain:.1f} us (target <= "
         f"{MAC_TARGET_US:.0f}) -> {'met' if mac <= MAC_TARGET_US else 'MISSED'}"
+    )
+    lp, ls, cp, cs = best["BaseVelocity"]
+    print(
+        f"best batches (the least disturbed by other processes): BaseVelocity LCM "
+        f"{lp:.1f} -> {ls:.1f} (MAC {ls - lp:.1f}), CAN {cp:.1f} -> {cs:.1f} (MAC {cs - cp:.1f})"
     )
     print(f"load average: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
     return 0

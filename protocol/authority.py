@@ -70,6 +70,8 @@ CAN_DOMAIN = b"gesture-teleop/2 can\0"
 SESSIONS_KEPT = 256  # CAN: (session, nonce) pairs whose used cycle counters are remembered
 RETIRED_KEPT = 64
 _CAN_HEAD = struct.Struct(">HIB")  # session, nonce, cycle counter
+_CAN_ID = struct.Struct(">H")
+_ZERO_TAG = bytes(LCM_MAC_BYTES)
 
 
 class KeyFileError(ValueError):
@@ -153,11 +155,24 @@ NO_KEY_WARNING = (
 # --- MACs ----------------------------------------------------------------------------------
 
 
+def _hmac_state(key: bytes):
+    """A keyed HMAC-SHA256 state with copy/update/digest. The stdlib's own OpenSSL HMAC
+    object (what `hmac.new` wraps) when there is one: without the Python wrapper around
+    every call a message's MAC costs 1.2 us instead of 3.3 us (bench/protocol_codec.py);
+    else `hmac.new` itself. Same bytes either way (tests/unit/protocol/test_authority.py)."""
+    try:
+        import _hashlib
+
+        return _hashlib.hmac_new(key, digestmod="sha256")
+    except (ImportError, AttributeError, ValueError):
+        return hmac.new(key, digestmod=hashlib.sha256)
+
+
 class Mac:
     """HMAC-SHA256 with the configured key, or with an empty key when there is none
     (integrity and nonce binding only). One instance per process."""
 
-    __slots__ = ("_base", "_channels", "keyed")
+    __slots__ = ("_base", "_can", "_channels", "keyed")
 
     def __init__(self, key: bytes | None = None) -> None:
         if key is not None and len(key) != KEY_BYTES:
@@ -166,42 +181,48 @@ class Mac:
             # HMAC pads keys with zeros: an all-zero key is the empty (public) key
             raise KeyFileError("an all-zero key is no key at all")
         self.keyed = key is not None
-        # hmac.new once, then copy(): the key schedule is not redone per message; per LCM
-        # channel the state after its domain and name is kept too (one update per message)
-        self._base = hmac.new(key or b"", digestmod=hashlib.sha256)
-        self._channels: dict[str, hmac.HMAC] = {}
+        # One keyed state, copied per message (the key schedule is not redone), and per
+        # LCM channel the state after its domain and name (one update per message).
+        self._base = _hmac_state(key or b"")
+        self._channels: dict[str, object] = {}
+        self._can = self._base.copy()
+        self._can.update(CAN_DOMAIN)
 
-    def _channel(self, channel: str) -> hmac.HMAC:
-        state = self._channels.get(channel)
-        if state is None:
-            state = self._base.copy()
-            state.update(LCM_DOMAIN + channel.encode() + b"\0")
-            if len(self._channels) < 256:
-                self._channels[channel] = state
+    def _channel(self, channel: str):
+        state = self._base.copy()
+        state.update(LCM_DOMAIN + channel.encode() + b"\0")
+        if len(self._channels) < 256:
+            self._channels[channel] = state
         return state
 
-    def lcm(self, channel: str, *zeroed: bytes) -> bytes:
+    def lcm(self, channel: str, zeroed: bytes) -> bytes:
         """The 16-byte tag of an LCM message: over the channel name and the whole encoding
         (fingerprint = type, header = session, seq, stamp, valid, nonce; payload) with the
-        mac field zeroed (given whole, or in pieces)."""
-        h = self._channel(channel).copy()
-        for part in zeroed:
-            h.update(part)
+        mac field zeroed."""
+        h = (self._channels.get(channel) or self._channel(channel)).copy()
+        h.update(zeroed)
+        return h.digest()[:LCM_MAC_BYTES]
+
+    def lcm_spliced(self, channel: str, head: bytes, tail: bytes) -> bytes:
+        """`lcm` of ``head + 16 zero bytes + tail`` without building that copy."""
+        h = (self._channels.get(channel) or self._channel(channel)).copy()
+        h.update(head)
+        h.update(_ZERO_TAG)
+        h.update(tail)
         return h.digest()[:LCM_MAC_BYTES]
 
     def can(self, session: int, nonce: int, counter: int, frames: Iterable[tuple[int, bytes]]):
         """The 28-bit tag of a CAN cycle: session, nonce, cycle counter and every covered
         frame (id + 8 data bytes, which carry each message's E2E counter), in send order."""
-        parts = [CAN_DOMAIN, _CAN_HEAD.pack(session, nonce, counter)]
+        h = self._can.copy()
+        h.update(_CAN_HEAD.pack(session, nonce, counter))
         for fid, data in frames:
-            parts.append(fid.to_bytes(2, "big"))
-            parts.append(data)
-        h = self._base.copy()
-        h.update(b"".join(parts))
+            h.update(_CAN_ID.pack(fid))
+            h.update(data)
         return int.from_bytes(h.digest()[:4], "big") >> (32 - CAN_MAC_BITS)
 
-    def check_lcm(self, channel: str, tag: bytes, *zeroed: bytes) -> bool:
-        return hmac.compare_digest(self.lcm(channel, *zeroed), tag)
+    def check_lcm(self, channel: str, tag: bytes, zeroed: bytes) -> bool:
+        return hmac.compare_digest(self.lcm(channel, zeroed), tag)
 
 
 # --- what a receiver knows about a message's sender ----------------------------------------

@@ -877,34 +877,34 @@ class CycleReceiver:
         covered = self._covered(auth.n_frames) if auth.n_frames else None
         if covered is None:
             raise BadMac(f"authenticator covers {auth.n_frames} frames that did not arrive")
-        frames = [frame for done in covered for frame in done.frames]
-        nonce = next(
-            (
-                n
-                for n in self._candidates(auth.nonce_idx, covered)
-                if self.mac.can(auth.session, n, auth.counter, frames) == auth.tag
-            ),
-            None,
-        )
-        if nonce is None:
-            raise BadMac(f"cycle of session {auth.session:#06x}: MAC does not verify")
+        if len(covered) == 1:  # the common case: one message
+            frames = covered[0].frames
+        else:
+            frames = [frame for done in covered for frame in done.frames]
+        session, counter, tag = auth.session, auth.counter, auth.tag
+        for nonce in self._candidates(auth.nonce_idx, covered):
+            if self.mac.can(session, nonce, counter, frames) == tag:
+                break
+        else:
+            raise BadMac(f"cycle of session {session:#06x}: MAC does not verify")
         if nonce:  # a cycle without a nonce (no robot heard) relies on the E2E counters
-            self._used.take(auth.session, nonce, auth.counter)
+            self._used.take(session, nonce, counter)
+        pending = self._pending
         dropped = 0
-        while self._pending and self._pending[0] is not covered[0]:
-            self._pending_frames -= len(self._pending.popleft().frames)
+        while pending[0] is not covered[0]:
+            self._pending_frames -= len(pending.popleft().frames)
             dropped += 1
         for _ in covered:
-            self._pending_frames -= len(self._pending.popleft().frames)
-        origin = Origin(session=auth.session, nonce=nonce, authentic=True)
+            self._pending_frames -= len(pending.popleft().frames)
+        origin = Origin(session=session, nonce=nonce, authentic=True)
         received = Received([], dropped)
         for done in covered:
             try:
-                msg = self.sets.commit(done, auth.session)
+                msg = self.sets.commit(done, session)
             except RejectedMessage as error:
                 received.refused.append(error)
                 continue
-            if isinstance(msg, RobotState) and msg.nonce and msg.nonce not in self._heard:
+            if done.msg_type is RobotState and msg.nonce and msg.nonce not in self._heard:
                 self._heard.append(msg.nonce)
             received.messages.append((msg, origin))
         return received

@@ -11,6 +11,7 @@ fingerprint -> UnknownType, wrong size -> Malformed, NaN/inf/out of range -> Out
 
 from __future__ import annotations
 
+import hmac
 import secrets
 import struct
 from dataclasses import dataclass
@@ -332,7 +333,6 @@ class LcmCodec:
 
     def verify(self, frame: LcmFrame, channel: str) -> bool:
         """Does the frame's MAC verify with this codec's key, on this channel?"""
-        data = memoryview(frame.data)
-        return self.mac.check_lcm(
-            channel, frame.tag, data[:MAC_OFFSET], ZERO_MAC, data[PAYLOAD_OFFSET:]
-        )
+        data = frame.data
+        tag = self.mac.lcm_spliced(channel, data[:MAC_OFFSET], data[PAYLOAD_OFFSET:])
+        return hmac.compare_digest(tag, frame.tag)

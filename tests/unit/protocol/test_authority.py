@@ -145,6 +145,19 @@ def test_macs_depend_on_key_and_every_input() -> None:
         Mac(bytes(32))  # HMAC pads keys with zeros: all zeros is the public empty key
 
 
+def test_macs_are_plain_stdlib_hmac_sha256() -> None:
+    import hashlib
+    import hmac
+
+    key = bytes(range(1, 33))
+    expected = hmac.new(key, b"gesture-teleop/2 lcm\0GT_X\0" + b"data", hashlib.sha256)
+    assert Mac(key).lcm("GT_X", b"data") == expected.digest()[:16]
+    frames = [(0x100, bytes(range(8)))]
+    body = b"gesture-teleop/2 can\0" + bytes.fromhex("1234abcd000103") + b"\x01\x00"
+    tag = hmac.new(key, body + bytes(range(8)), hashlib.sha256).digest()
+    assert Mac(key).can(0x1234, 0xABCD0001, 3, frames) == int.from_bytes(tag[:4], "big") >> 4
+
+
 def test_cycle_counters_restart_with_each_nonce_and_are_used_once() -> None:
     counters = CycleCounters()
     assert [counters.next(7) for _ in range(3)] == [0, 1, 2]
