@@ -23,6 +23,7 @@ import json
 import math
 import statistics
 import sys
+import threading
 import time
 
 from gesture_teleop.protocol.messages import (
@@ -188,9 +189,22 @@ def _echo(args: argparse.Namespace) -> int:
 
 
 def _ping(args: argparse.Namespace) -> int:
+    """Time BaseVelocity -> the echo's Gripper. The answers are taken by a second transport
+    on its own thread (a short GIL switch interval), so an answer that arrives while this
+    thread still sends the rest of a cycle is timed when it arrives."""
     transport = transport_from_args(args)
+    receiver = transport_from_args(args)
     answers: dict[int, int] = {}
-    transport.subscribe(lambda m: answers.__setitem__(m.seq, time.perf_counter_ns()), (Gripper,))
+    receiver.subscribe(lambda m: answers.__setitem__(m.seq, time.perf_counter_ns()), (Gripper,))
+    stop = threading.Event()
+
+    def receive() -> None:
+        while not stop.is_set():
+            receiver.poll(0.01)
+
+    sys.setswitchinterval(1e-4)
+    thread = threading.Thread(target=receive, daemon=True)
+    thread.start()
     rtts_us: list[float] = []
     lost = 0
     for seq in range(1, args.rounds + 1):
@@ -206,12 +220,14 @@ def _ping(args: argparse.Namespace) -> int:
         transport.publish_cycle(cycle)
         deadline = time.monotonic() + 0.5
         while seq not in answers and time.monotonic() < deadline:
-            transport.poll(0.05)
+            time.sleep(0.0002)
         if seq in answers:
             rtts_us.append((answers[seq] - sent) / 1000)
         else:
             lost += 1
         time.sleep(args.interval)
+    stop.set()
+    thread.join(timeout=1.0)
     rtts_us.sort()
     summary = {
         "transport": transport.name,
@@ -221,8 +237,9 @@ def _ping(args: argparse.Namespace) -> int:
         "rtt_median_us": statistics.median(rtts_us) if rtts_us else None,
         "rtt_p99_us": rtts_us[int(0.99 * (len(rtts_us) - 1))] if rtts_us else None,
         "one_way_median_us": statistics.median(rtts_us) / 2 if rtts_us else None,
-        "rejects": dataclasses.asdict(transport.rejects),
+        "rejects": dataclasses.asdict(receiver.rejects),
     }
+    receiver.close()
     transport.close()
     print(json.dumps(summary), flush=True)
     return 0

@@ -209,3 +209,32 @@ def test_unopenable_buses_raise_a_clear_error() -> None:
         open_transport("can", interface="socketcan", channel="gt-no-such-can")
     with pytest.raises(OSError, match="cannot open LCM"):
         open_transport("lcm", url="udpm://300.1.1.1:7667")
+
+
+def test_can_command_set_the_base_closes_its_own_authenticated_cycle() -> None:
+    """The base twist never waits behind the arm and hand frames: an e-stop and the base go
+    out first with their own authenticator, then the rest of the set with another."""
+    import can
+    from gesture_teleop.protocol.messages import ArmTarget, EStop, HandJoints, ModeState
+
+    channel = uuid.uuid4().hex
+    with (
+        open_transport("can", interface="virtual", channel=channel) as tx,
+        open_transport("can", interface="virtual", channel=channel) as rx,
+    ):
+        wire = can.Bus(interface="virtual", channel=channel)
+        got: list = []
+        rx.subscribe(got.append)
+        cycle = [EStop(seq=1), BaseVelocity(v=0.2, seq=1), ArmTarget(seq=1), HandJoints(seq=1)]
+        tx.publish_cycle([*cycle, ModeState(seq=1)])
+        ids = []
+        while (frame := wire.recv(0.5)) is not None and len(ids) < 13:
+            ids.append(frame.arbitration_id)
+        wire.shutdown()
+        assert ids == [0x080, 0x100, 0x7F0, 0x110, 0x111, 0x112, 0x113, 0x130, 0x131, 0x132,
+                       0x140, 0x7F0]  # fmt: skip
+        _drain(rx, 5, got)
+        assert [type(m).__name__ for m in got] == [
+            "EStop", "BaseVelocity", "ArmTarget", "HandJoints", "ModeState",
+        ]  # fmt: skip
+        assert rx.rejects.total == 0
