@@ -20,9 +20,12 @@ reports DEGRADED. A Heartbeat goes out at ``heartbeat_rate_hz``.
 
 Authority (daemon/robotlink.py, protocol/authority.py): the policy's commands go out only
 while the robot says this session holds the control lease and is armed. With no robot
-heard (so no nonce to echo), another operator in control, or the robot awaiting a
-zero/hold (after a watchdog trip, an e-stop reset or a lease change), the loop sends the
-policy's stop instead, which also releases the clutch: motion needs a fresh engagement.
+heard (so no nonce to echo) or another operator in control, the loop sends holds (a
+stopped base, the targets last sent; the policy keeps running, so the preview still
+shows the operator's gestures); the moment this daemon becomes the holder, and for as
+long as the robot awaits a zero/hold (after a watchdog trip, an e-stop reset or a lease
+change), it sends the policy's stop, which releases the clutch: motion always needs a
+fresh engagement.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from gesture_teleop.daemon.stats import LoopStats
 from gesture_teleop.daemon.worker import Done, PerceptionWorker
 from gesture_teleop.protocol.authority import NO_KEY_WARNING
 from gesture_teleop.protocol.messages import (
+    BaseVelocity,
     DaemonState,
     EStopReason,
     Heartbeat,
@@ -57,6 +61,7 @@ from gesture_teleop.protocol.validation import DURATION_MS, FPS, HANDS_TRACKED, 
 log = logging.getLogger(__name__)
 
 EARLY_FRACTION = 0.8  # a frame's commands may go out this early in the command period
+ROBOT_WAIT_S = 0.5  # at start, how long the loop waits to hear the robot and take its lease
 
 
 @dataclass(slots=True)
@@ -224,6 +229,8 @@ class TeleopLoop:
         self.link = link
         self.model_variant = model_variant
         self._link_status: LinkStatus | None = None
+        self._was_holder = link is None  # no link: nothing to become the holder of
+        self._last_sent: Commands | None = None
         self.stats = LoopStats()
         self.state = DaemonState.STARTING
         self.mode = TeleopMode.IDLE
@@ -332,13 +339,42 @@ class TeleopLoop:
         """HOLDER when there is no link (nothing to ask), else what the robot says."""
         return LinkStatus.HOLDER if self.link is None else self.link.status()
 
-    def _authorised(self, now: float) -> bool:
-        """May the policy's commands go out? Logs every change of the link's status."""
+    def _authority(self, now: float) -> LinkStatus:
+        """The link's status, logged when it changes."""
         status = self.link_status(now)
         if status is not self._link_status:
             self._log_link(status)
             self._link_status = status
-        return status is LinkStatus.HOLDER
+        return status
+
+    def _take_the_lease(self, timeout_s: float = ROBOT_WAIT_S) -> None:
+        """Before the first frame: hear the robot and take its lease with a hold, so that
+        the operator's first gestures already count (a lease taken later releases the
+        clutch). Without a robot within `timeout_s` the loop starts anyway (holds only)."""
+        if self.link is None:
+            return
+        deadline = time.monotonic() + timeout_s
+        next_hold = 0.0
+        while not self.flags.stop_requested and (left := deadline - time.monotonic()) > 0:
+            self.link.poll(min(left, 0.02))
+            status = self._authority(self.clock())
+            if status is LinkStatus.HOLDER:
+                self._was_holder = True
+                return
+            if status is not LinkStatus.NO_ROBOT and time.monotonic() >= next_hold:
+                self._send(self.policy.stop(self.policy_time(self.clock())), wall_us())
+                next_hold = time.monotonic() + 1.0 / self.settings.command_rate_hz
+
+    def _holds(self, now: float) -> Commands:
+        """Holds that leave the policy alone: the last set sent with the base stopped (the
+        policy's own stop before anything was sent)."""
+        last = self._last_sent
+        if last is None:
+            return self.policy.stop(self.policy_time(now))
+        base = None if last.base is None else BaseVelocity(0.0, 0.0, valid=True)
+        return Commands(
+            base=base, arm=last.arm, gripper=last.gripper, hand=last.hand, mode=last.mode
+        )
 
     def _log_link(self, status: LinkStatus) -> None:
         if self.link is None:
@@ -384,6 +420,7 @@ class TeleopLoop:
         """``first``: this frame's commands are on the wire for the first time, the only
         send that says how old a frame is when it goes out (a repeat is older by design)."""
         self.publisher.publish_commands(commands, stamp_us)
+        self._last_sent = commands
         self.stats.commands_published += 1
         if first and stamp_us:
             self.stats.latency_ms.add((wall_us() - stamp_us) / 1e3)
@@ -407,6 +444,7 @@ class TeleopLoop:
         # frames slower than the rate (a slow tracker) they never wait behind a repeat.
         last_fresh = -math.inf
         stall_at = None if self.stall_after_s is None else now + self.stall_after_s
+        self._take_the_lease()
         while not self.flags.stop_requested:
             if self.link is not None:
                 self.link.poll()
@@ -453,14 +491,25 @@ class TeleopLoop:
                     pending and now >= last_fresh + EARLY_FRACTION * period
                 )
             if due:
-                authorised = self._authorised(now)
-                if fresh and authorised and self._last_commands is not None:
+                status = self._authority(now)
+                holder = status is LinkStatus.HOLDER
+                # the lease taken after the operator's gestures were decided, or the robot
+                # asking for a zero: release the clutch
+                taken = holder and not self._was_holder and self.stats.frames > 0
+                release = status is LinkStatus.AWAITING_ZERO or taken
+                self._was_holder = holder or status is LinkStatus.AWAITING_ZERO
+                if release:  # the clutch lets go: the next motion needs a fresh onset
+                    stop = self.policy.stop(self.policy_time(now))
+                    self.mode = stop.mode.mode
+                    self._last_commands, self._last_stamp_us = stop, wall_us()
+                    self._send(stop, self._last_stamp_us)
+                elif not holder:
+                    self._send(self._holds(now), wall_us())
+                elif fresh and self._last_commands is not None:
                     self._send(self._last_commands, self._last_stamp_us, first=pending)
                 else:
                     stop = self.policy.stop(self.policy_time(now))
                     self.mode = stop.mode.mode
-                    if not authorised:  # what a later repeat sends: never older motion
-                        self._last_commands, self._last_stamp_us = stop, wall_us()
                     self._send(stop, wall_us())
                 last_publish = now
                 if pending:

@@ -74,9 +74,9 @@ class RobotLink:
         self._heard_at = self.clock()
         self.states_heard += 1
 
-    def poll(self) -> None:
-        """Take in what the transport has received (non-blocking)."""
-        self.transport.poll(0.0)
+    def poll(self, timeout: float = 0.0) -> None:
+        """Take in what the transport has received, waiting up to `timeout` s for it."""
+        self.transport.poll(timeout)
 
     @property
     def session(self) -> int:

@@ -62,6 +62,19 @@ def _clip(shared_data: Path, out: Path, frames: int = 45) -> Path:
     return out
 
 
+def _wait_line(proc: subprocess.Popen, text: str, timeout: float) -> str:
+    """Read the process's output until a line contains `text`; what was read."""
+    seen, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if text in line:
+            return "".join(seen)
+    raise AssertionError(f"no {text!r} from the endpoint: {''.join(seen)[-2000:]}")
+
+
 @pytest.mark.netns
 @pytest.mark.parametrize(("profile", "robot"), [("kinova_rh8d", "kinova_rh8d"),
                                                  ("stretch", "stretch")])  # fmt: skip
@@ -75,6 +88,9 @@ def test_daemon_drives_the_endpoint_under_the_filter(
          "--snapshot-dir", str(tmp_path / "snapshots")],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
+    # The robot first: a daemon takes the robot's lease and releases its clutch when it
+    # first hears it, so the operator's gestures count from then on (docs/PROTOCOL.md).
+    started = [_wait_line(sim, " in scene ", 60)]
     daemon = netns.run(
         [*MDWE, str(BIN / "gesture-daemon"), "run", "--transport", "lcm", "--lcm-url", URL,
          "--source", str(clip), "--as-fast-as-possible", "--profile", profile, "--preview-port",
@@ -84,6 +100,7 @@ def test_daemon_drives_the_endpoint_under_the_filter(
     time.sleep(0.5)  # the last commands and the stop reach the endpoint
     sim.send_signal(signal.SIGTERM)
     sim_log, _ = sim.communicate(timeout=30)
+    sim_log = started[0] + sim_log
     assert daemon.returncode == 0, daemon.stderr[-2000:]
     finished = r"stopped \(end of source\): 45 frames, \d+ command sets, \d+ dropped, 0 errors"
     assert re.search(finished, daemon.stderr), daemon.stderr[-2000:]
