@@ -362,7 +362,8 @@ class TeleopLoop:
                 self._was_holder = True
                 return
             if status is not LinkStatus.NO_ROBOT and time.monotonic() >= next_hold:
-                self._send(self.policy.stop(self.policy_time(self.clock())), wall_us())
+                # stamp 0: no source frame behind these (latency figures leave them out)
+                self._send(self.policy.stop(self.policy_time(self.clock())), 0)
                 next_hold = time.monotonic() + 1.0 / self.settings.command_rate_hz
 
     def _holds(self, now: float) -> Commands:

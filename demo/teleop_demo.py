@@ -288,9 +288,14 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path) -> dict:
          *scenario.daemon_extra],
         work / "daemon.log",
     )  # fmt: skip
-    # The daemon's first frame is t = 0 of the source (its stamp is the frame's due time).
+    # The daemon's first frame is t = 0 of the source (its stamp is the frame's due time;
+    # the holds it sends to take the robot's lease before that carry stamp 0).
     first_stamped = lambda: next(  # noqa: E731
-        (r for r in tail.read() if r["type"] == "BaseVelocity" or r["type"] == "HandJoints"),
+        (
+            r
+            for r in tail.read()
+            if r["type"] in ("BaseVelocity", "HandJoints") and r["stamp_us"] > 0
+        ),
         None,
     )
     wait_until(lambda: first_stamped() is not None, MAX_WAIT_S, "the first command", [daemon])

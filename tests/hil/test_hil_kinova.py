@@ -48,7 +48,8 @@ def test_rh8d_fingers_follow_the_finger_video(chain, finger_video, models):
     time.sleep(0.5)
     records = read_jsonl(bus)
 
-    hand_cmds = of_type(records, "HandJoints")
+    # (the holds that take the robot's lease before the first frame carry stamp 0)
+    hand_cmds = [h for h in of_type(records, "HandJoints") if h["stamp_us"] > 0]
     assert any(h["valid"] for h in hand_cmds), "the hand never engaged"
     video_start = hand_cmds[0]["stamp_us"] * 1e-6  # capture stamp of the first frame
     valid = [h for h in hand_cmds if h["valid"]]
