@@ -116,13 +116,17 @@ def main() -> int:
             f"{can_signed - can_plain:>5.1f} {len(can_codec.encode(msg)) + 1:>6}"
         )
     lcm_plain, lcm_signed, can_plain, can_signed = results["BaseVelocity"]
-    worst = max(lcm_signed, can_signed)
-    mac = max(lcm_signed - lcm_plain, can_signed - can_plain)
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "MISSED"
+
     print(
-        f"BaseVelocity signed round trip < {TARGET_US:.0f} us: LCM {lcm_signed:.1f}, CAN "
-        f"{can_signed:.1f} -> {'met' if worst < TARGET_US else 'MISSED'}; the MAC adds "
-        f"LCM {lcm_signed - lcm_plain:.1f}, CAN {can_signed - can_plain:.1f} us (target <= "
-        f"{MAC_TARGET_US:.0f}) -> {'met' if mac <= MAC_TARGET_US else 'MISSED'}"
+        f"BaseVelocity signed round trip < {TARGET_US:.0f} us: LCM {lcm_signed:.1f} "
+        f"({verdict(lcm_signed < TARGET_US)}), CAN {can_signed:.1f} "
+        f"({verdict(can_signed < TARGET_US)}); the MAC adds <= {MAC_TARGET_US:.0f} us: LCM "
+        f"{lcm_signed - lcm_plain:.1f} ({verdict(lcm_signed - lcm_plain <= MAC_TARGET_US)}), "
+        f"CAN with its authenticator frame {can_signed - can_plain:.1f} "
+        f"({verdict(can_signed - can_plain <= MAC_TARGET_US)})"
     )
     lp, ls, cp, cs = best["BaseVelocity"]
     print(
