@@ -7,8 +7,13 @@ network namespace (needs root).
 A `ping` process publishes BaseVelocity; an `echo` process answers each with a Gripper;
 the ping side times the round trip. One-way latency = RTT / 2 (median and p99). CPU per
 message: ping and echo CPU time over the timed rounds / (2 x rounds) messages, each one
-published and received (the router's own CPU per routed message beside it).
-Targets: median one-way < 1 ms; through one router <= 1 ms median added over LCM.
+published and received (the router's own CPU per routed message beside it). Every message
+is signed and checked (protocol version 2; the MAC runs with or without a key). On LCM and
+CAN a second run puts the BaseVelocity first in a daemon-like cycle (base, arm, hand,
+mode): on CAN the authenticator frame closes the cycle, so the difference is the latency
+the per-cycle authentication adds.
+Targets: median one-way < 1 ms; through one router <= 1 ms median added over LCM; the
+added command latency of the cycle < 1 ms.
 """
 
 from __future__ import annotations
@@ -117,7 +122,9 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run_case(ns: str, label: str, echo_flags, ping_flags, router_argv, args) -> dict:
+def run_case(
+    ns: str, label: str, echo_flags, ping_flags, router_argv, args, cycle: bool = False
+) -> dict:
     wrap = ["ip", "netns", "exec", ns]
     router = None
     if router_argv:
@@ -135,6 +142,7 @@ def run_case(ns: str, label: str, echo_flags, ping_flags, router_argv, args) -> 
         time.sleep(0.5)
         router_cpu0 = cpu_s(router.pid) if router else 0.0
         ping = ["ping", "--rounds", str(args.rounds), "--interval", str(args.interval)]
+        ping += ["--cycle"] if cycle else []
         out = subprocess.run(
             [*wrap, *TOOL, *ping, "--warmup", "20", *ping_flags],
             check=True,
@@ -194,6 +202,16 @@ def main() -> int:
                     + (f" + {routed:.0f} us/msg (router)" if routed is not None else ""),
                     flush=True,
                 )
+                if router is None and not label.startswith("Zenoh"):
+                    c = run_case(ns, label, echo_flags, ping_flags, None, args, cycle=True)
+                    added = c["one_way_median_us"] - r["one_way_median_us"]
+                    verdict = "met" if added < 1000 else "MISSED"
+                    print(
+                        f"{label:<18} base in a 4-message cycle: one-way median "
+                        f"{c['one_way_median_us']:.0f} us, lost {c['lost']}; the cycle adds "
+                        f"{added:.0f} us (target < 1000 us: {verdict})",
+                        flush=True,
+                    )
     finally:
         subprocess.run(["ip", "netns", "delete", ns], capture_output=True)
     by_label = {r["label"]: r for r in results}

@@ -25,6 +25,7 @@ SUBCOMMANDS = (
     "classify",
     "train",
     "calibrate",
+    "keygen",
     "protocol",
     "robots",
     "replay",

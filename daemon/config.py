@@ -71,6 +71,9 @@ class TransportConfig:
     zenoh_connect: tuple[str, ...] = ()  # e.g. ["tls/router.example:7447"]
     zenoh_listen: tuple[str, ...] = ()
     zenoh_config: str = ""  # a native Zenoh JSON5 file
+    # 32-byte key that signs every message (`gesture-daemon keygen`); empty: the systemd
+    # credential gesture-teleop.key when the unit provides it, else none (NOT authenticated)
+    key_file: str = ""
 
     def __post_init__(self) -> None:
         from gesture_teleop.protocol.transports.checks import check_can_interface, check_lcm_url

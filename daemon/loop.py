@@ -22,6 +22,15 @@ Fail safe: ``run()`` is the daemon's top-level guard. Whatever ends the loop (th
 source, a stop signal, an exception anywhere in it, a fatal signal raised as
 :class:`~gesture_teleop.daemon.signals.FatalSignal`), the policy's stop goes out
 ``stop_repeats`` times with a STOPPING heartbeat and ``STOPPING=1`` before it returns.
+
+Authority (daemon/robotlink.py, protocol/authority.py): the policy's commands go out only
+while the robot says this session holds the control lease and is armed. With no robot
+heard (so no nonce to echo) or another operator in control, the loop sends holds (a
+stopped base, the targets last sent; the policy keeps running, so the preview still
+shows the operator's gestures); the moment this daemon becomes the holder, and for as
+long as the robot awaits a zero/hold (after a watchdog trip, an e-stop reset or a lease
+change), it sends the policy's stop, which releases the clutch: motion always needs a
+fresh engagement.
 """
 
 from __future__ import annotations
@@ -39,13 +48,17 @@ from gesture_teleop.daemon.feeds import Feed, wall_us
 from gesture_teleop.daemon.perception.types import Frame, Observation
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
+from gesture_teleop.daemon.robotlink import STATUS_TEXT, RobotLink
 from gesture_teleop.daemon.stats import LoopStats
 from gesture_teleop.daemon.worker import Done, PerceptionWorker
+from gesture_teleop.protocol.authority import NO_KEY_WARNING
 from gesture_teleop.protocol.messages import (
     BaseVelocity,
     DaemonState,
     EStopReason,
     Heartbeat,
+    LinkStatus,
+    ModelVariant,
     ProfileId,
     TeleopMode,
 )
@@ -53,7 +66,9 @@ from gesture_teleop.protocol.validation import DURATION_MS, FPS, HANDS_TRACKED, 
 
 log = logging.getLogger(__name__)
 
+MODEL_VARIANTS = {"full": ModelVariant.FULL, "lite": ModelVariant.LITE}  # Heartbeat.model_variant
 EARLY_FRACTION = 0.8  # a frame's commands may go out this early in the command period
+ROBOT_WAIT_S = 0.5  # at start, how long the loop waits to hear the robot and take its lease
 
 
 @dataclass(slots=True)
@@ -106,6 +121,16 @@ class Snapshot:
     dropped_frames: int
     errors: int
     model: str = ""  # the hand model in use: full | lite | auto (still probing) | custom
+    link: LinkStatus = LinkStatus.NO_ROBOT
+    keyed: bool = False
+
+    @property
+    def link_text(self) -> str:
+        return STATUS_TEXT[self.link]
+
+    @property
+    def model_variant(self) -> ModelVariant:
+        return MODEL_VARIANTS.get(self.model, ModelVariant.UNKNOWN)
 
     def heartbeat(self) -> Heartbeat:
         """The wire form, clamped to the protocol's ranges (an as-fast-as-possible replay
@@ -129,18 +154,22 @@ class Snapshot:
             camera_ok=self.camera_ok,
             dropped_frames=min(self.dropped_frames, UINT32_MAX),
             errors=min(self.errors, UINT32_MAX),
-            # hook: the auth branch's Heartbeat.model_variant takes the live variant here,
-            # model_variant=MODEL_VARIANTS.get(self.model, ModelVariant.UNKNOWN),
+            link=self.link,
+            keyed=self.keyed,
+            model_variant=self.model_variant,
         )
 
     def status_line(self) -> str:
-        return (
+        line = (
             f"{self.state.name.lower()} {self.profile_name} mode={self.mode.name.lower()} "
             f"fps={self.fps:.1f} latency={self.latency_ms:.0f}ms track={self.track_ms:.0f}ms "
             f"hands={self.hands_tracked} camera={'ok' if self.camera_ok else 'FAULT'} "
-            f"dropped={self.dropped_frames} errors={self.errors}"
+            f"dropped={self.dropped_frames} errors={self.errors} robot={self.link_text}"
             + (f" model={self.model}" if self.model else "")
         )
+        if self.link is LinkStatus.NO_ROBOT:
+            line += " (holds only)"
+        return line if self.keyed else f"{line} | {NO_KEY_WARNING}"
 
 
 class _NullFlags:
@@ -189,6 +218,7 @@ class TeleopLoop:
         stall_after_s: float | None = None,
         ready_timeout_s: float = 5.0,
         threaded_perception: bool = False,
+        link: RobotLink | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.feed = feed
@@ -207,6 +237,12 @@ class TeleopLoop:
         self.stall_after_s = stall_after_s
         self.ready_timeout_s = ready_timeout_s
         self.clock = clock
+        # None: no robot link (tests and tools that look at the daemon's own output); the
+        # service always has one, and then only the lease holder's commands go out
+        self.link = link
+        self._link_status: LinkStatus | None = None
+        self._was_holder = link is None  # no link: nothing to become the holder of
+        self._last_sent: Commands | None = None
         self.stats = LoopStats()
         self.state = DaemonState.STARTING
         self.mode = TeleopMode.IDLE
@@ -314,6 +350,62 @@ class TeleopLoop:
             and self.feed.camera_ok
         )
 
+    def link_status(self, now: float) -> LinkStatus:
+        """HOLDER when there is no link (nothing to ask), else what the robot says."""
+        return LinkStatus.HOLDER if self.link is None else self.link.status()
+
+    def _authority(self, now: float) -> LinkStatus:
+        """The link's status, logged when it changes."""
+        status = self.link_status(now)
+        if status is not self._link_status:
+            self._log_link(status)
+            self._link_status = status
+        return status
+
+    def _take_the_lease(self, timeout_s: float = ROBOT_WAIT_S) -> None:
+        """Before the first frame: hear the robot and take its lease with a hold, so that
+        the operator's first gestures already count (a lease taken later releases the
+        clutch). Without a robot within `timeout_s` the loop starts anyway (holds only)."""
+        if self.link is None:
+            return
+        deadline = time.monotonic() + timeout_s
+        next_hold = 0.0
+        while not self.flags.stop_requested and (left := deadline - time.monotonic()) > 0:
+            self.link.poll(min(left, 0.02))
+            status = self._authority(self.clock())
+            if status is LinkStatus.HOLDER:
+                self._was_holder = True
+                return
+            if status is not LinkStatus.NO_ROBOT and time.monotonic() >= next_hold:
+                # stamp 0: no source frame behind these (latency figures leave them out)
+                self._send(self.policy.stop(self.policy_time(self.clock())), 0)
+                next_hold = time.monotonic() + 1.0 / self.settings.command_rate_hz
+
+    def _holds(self, now: float) -> Commands:
+        """Holds that leave the policy alone: the last set sent with the base stopped (the
+        policy's own stop before anything was sent)."""
+        last = self._last_sent
+        if last is None:
+            return self.policy.stop(self.policy_time(now))
+        base = None if last.base is None else BaseVelocity(0.0, 0.0, valid=True)
+        return Commands(
+            base=base, arm=last.arm, gripper=last.gripper, hand=last.hand, mode=last.mode
+        )
+
+    def _log_link(self, status: LinkStatus) -> None:
+        if self.link is None:
+            return
+        text = {
+            LinkStatus.NO_ROBOT: "no robot heard (no nonce): sending holds only",
+            LinkStatus.HOLDER: "this daemon holds the control lease",
+            LinkStatus.FREE: "the robot's lease is free: taking it with a hold",
+            LinkStatus.OTHER_OPERATOR: "another operator has control: sending holds only",
+            LinkStatus.AWAITING_ZERO: "the robot awaits a zero/hold: clutch released, "
+            "the next motion needs a fresh engagement",
+        }[status]
+        level = logging.INFO if status in (LinkStatus.HOLDER, LinkStatus.FREE) else logging.WARNING
+        log.log(level, "robot link: %s", text)
+
     def snapshot(self, now: float) -> Snapshot:
         stats = self.stats
         return Snapshot(
@@ -331,6 +423,8 @@ class TeleopLoop:
             dropped_frames=self.feed.dropped,
             errors=self.errors + self.feed.errors + self.publisher.errors,
             model=getattr(self.perceive, "model_variant", ""),
+            link=self.link_status(now),
+            keyed=self.publisher.transport.keyed,
         )
 
     def policy_time(self, now: float) -> float:
@@ -342,6 +436,7 @@ class TeleopLoop:
         """``first``: this frame's commands are on the wire for the first time, the only
         send that says how old a frame is when it goes out (a repeat is older by design)."""
         self.publisher.publish_commands(commands, stamp_us)
+        self._last_sent = commands
         self.stats.commands_published += 1
         if first and stamp_us:
             self.stats.latency_ms.add((wall_us() - stamp_us) / 1e3)
@@ -375,7 +470,10 @@ class TeleopLoop:
         # frames slower than the rate (a slow tracker) they never wait behind a repeat.
         last_fresh = -math.inf
         stall_at = None if self.stall_after_s is None else now + self.stall_after_s
+        self._take_the_lease()
         while not self.flags.stop_requested:
+            if self.link is not None:
+                self.link.poll()
             if self.flags.take_reload() and self.on_reload is not None:
                 self.on_reload(self)
             engage, reset = self.flags.take_estop()
@@ -419,7 +517,21 @@ class TeleopLoop:
                     pending and now >= last_fresh + EARLY_FRACTION * period
                 )
             if due:
-                if fresh and self._last_commands is not None:
+                status = self._authority(now)
+                holder = status is LinkStatus.HOLDER
+                # the lease taken after the operator's gestures were decided, or the robot
+                # asking for a zero: release the clutch
+                taken = holder and not self._was_holder and self.stats.frames > 0
+                release = status is LinkStatus.AWAITING_ZERO or taken
+                self._was_holder = holder or status is LinkStatus.AWAITING_ZERO
+                if release:  # the clutch lets go: the next motion needs a fresh onset
+                    stop = self.policy.stop(self.policy_time(now))
+                    self.mode = stop.mode.mode
+                    self._last_commands, self._last_stamp_us = stop, wall_us()
+                    self._send(stop, self._last_stamp_us)
+                elif not holder:
+                    self._send(self._holds(now), wall_us())
+                elif fresh and self._last_commands is not None:
                     self._send(self._last_commands, self._last_stamp_us, first=pending)
                 else:
                     stop = self.policy.stop(self.policy_time(now))

@@ -44,7 +44,14 @@ from gesture_teleop.daemon.logsetup import set_level, setup_logging
 from gesture_teleop.daemon.loop import TeleopLoop
 from gesture_teleop.daemon.policy.base import TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
+from gesture_teleop.daemon.robotlink import RobotLink
 from gesture_teleop.daemon.signals import FatalSignal, SignalFlags
+from gesture_teleop.protocol.authority import (
+    NO_KEY_WARNING,
+    KeyFileError,
+    load_key,
+    resolve_key_file,
+)
 from gesture_teleop.protocol.messages import BaseVelocity, ProfileId
 
 log = logging.getLogger("gesture_teleop.daemon")
@@ -159,12 +166,25 @@ def _is_tflite(bundle: Path, member: str) -> bool:
         return model.read(8)[4:8] == b"TFL3"
 
 
+def load_transport_key(config: DaemonConfig, environ: Mapping[str, str]) -> bytes | None:
+    """The configured key (or the systemd credential), or None; a ConfigError naming
+    transport.key_file when the file cannot be used."""
+    path = resolve_key_file(config.transport.key_file or None, environ)
+    if path is None:
+        return None
+    try:
+        return load_key(path)
+    except KeyFileError as exc:
+        raise ConfigError("transport.key_file", str(exc)) from None
+
+
 def check_config(config_path: str | None, flags: Layer) -> int:
     """`--check-config`: everything `run` validates before it opens the transport."""
     try:
         config = load_config(config_path, flags)
         build_policy_checked(config)
         check_model_files(config)
+        load_transport_key(config, os.environ)
     except ConfigError as exc:
         return report(exc)
     print(f"config ok: {config.path or '(defaults, no file)'}, profile {config.policy.profile}")
@@ -265,14 +285,14 @@ def open_preview(config: DaemonConfig, policy: TeleopPolicy) -> Any:
         raise ConfigError(key, f"cannot serve the preview on {address}: {reason}") from None
 
 
-def open_transport_checked(config: DaemonConfig) -> Any:
+def open_transport_checked(config: DaemonConfig, key: bytes | None) -> Any:
     """The transport, or a StartupError naming the settings (exit 1: a CAN link that is
     not up yet or a missing multicast route may be there on systemd's next try)."""
     from gesture_teleop.protocol.transports import open_transport
 
     t = config.transport
     try:
-        return open_transport(t.name, **config.transport_options())
+        return open_transport(t.name, key=key, **config.transport_options())
     except Exception as exc:
         keys = {"can": "can_interface/can_channel", "lcm": "lcm_url"}.get(t.name, "name")
         message = " ".join(str(exc).split())
@@ -289,6 +309,7 @@ def _run(
     from gesture_teleop.daemon.pipeline import operator_frame
 
     policy = build_policy_checked(config)
+    key = load_transport_key(config, environ)
     feed = build_feed(config)
     notifier = Notifier(environ)
     closers: list[Callable[[], None]] = [feed.close]
@@ -311,8 +332,10 @@ def _run(
             closers.append(recorder.close)
         # Nothing has been sent until here. From here on every way out sends a stop: the
         # loop's guard (TeleopLoop.run), or emergency_stop if the loop never started.
-        transport = open_transport_checked(config)
+        transport = open_transport_checked(config, key)
         closers.append(transport.close)
+        if key is None:
+            log.warning("%s", NO_KEY_WARNING)
         if config.transport.name == "zenoh":
             from gesture_teleop.daemon.robots import robot_problem
 
@@ -321,7 +344,9 @@ def _run(
                 return report(problem, status=EXIT_USAGE)
         log.info("config: %s", config.path or "(defaults, no file)")
         log.info("operator frame: %s", operator_frame(config).describe())
-        publisher = Publisher(transport)
+        # RobotState in: the nonce to echo, the lease, the robot's state (daemon/robotlink.py)
+        link = RobotLink(transport)
+        publisher = Publisher(transport, link)
         try:
             if preview is not None:
                 if transport.carries_view:
@@ -345,6 +370,7 @@ def _run(
                 flags=signal_flags,
                 preview=preview,
                 recorder=recorder,
+                link=link,
                 on_reload=Reloader(config, config_path, flags, environ, notifier, fps),
                 stall_after_s=float(stall) if stall else None,
                 ready_timeout_s=config.service.ready_timeout_s,

@@ -14,7 +14,8 @@
 #      or copied from --models-from DIR and verified; the service itself never fetches
 #   3b. with a JDK (javac, jar): PREFIX/share/java/gesture-teleop-lcmtypes.jar for lcm-spy
 #   4. /etc/gesture-teleop/daemon.toml (kept if it already exists; the new example goes
-#      next to it as daemon.toml.example)
+#      next to it as daemon.toml.example) and the command key gesture-teleop.key (mode
+#      0600, kept if it exists; copy the same file to the robot side)
 #   5. the systemd units (PREFIX substituted), daemon-reload, enable gesture-daemon
 #      (gesture-sim too with --with-sim)
 set -euo pipefail
@@ -185,6 +186,13 @@ if [ ! -e "$ETC/sim.env" ]; then
   run sh -c "printf '%s\n' '# gesture-sim flags (see gesture-sim --help)' \
     'GESTURE_SIM_ARGS=--transport lcm --robot husky_vx300' > '$ETC/sim.env'"
 fi
+# The command key both units load with LoadCredential= (docs/SECURITY.md).
+if [ -e "$ETC/gesture-teleop.key" ]; then
+  echo "    $ETC/gesture-teleop.key exists: kept"
+else
+  run "$DEST/venv/bin/gesture-daemon" keygen "$ETC/gesture-teleop.key"
+fi
+echo "    the robot side needs the same key: copy $SYSCONFDIR/gesture-teleop.key (mode 0600)"
 # Validate the installed config with the installed daemon (exit 2 names a bad key).
 run "$DEST/venv/bin/gesture-daemon" --check-config --config "$ETC/daemon.toml"
 

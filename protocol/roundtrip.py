@@ -8,7 +8,10 @@
 `receive` prints READY once subscribed, then one JSON line: what arrived (type,
 seq, in order), the reject counters and whether every payload matched what
 `sample_messages` defines. `publish` sends `sample_messages(R)`. `ping` sends
-BaseVelocity and times the Gripper that `echo` answers with (round trip).
+BaseVelocity and times the Gripper that `echo` answers with (round trip); with
+`--cycle` the BaseVelocity goes out first in a daemon-like command cycle (base, arm,
+hand, mode: on CAN one authenticator covers all of it, so the echo sees the base only
+once the cycle is complete).
 Used by `make demo`, the two-process tests and bench/protocol_latency.py.
 """
 
@@ -20,6 +23,7 @@ import json
 import math
 import statistics
 import sys
+import threading
 import time
 
 from gesture_teleop.protocol.messages import (
@@ -193,46 +197,71 @@ def _echo(args: argparse.Namespace) -> int:
 
 
 def _ping(args: argparse.Namespace) -> int:
+    """Time BaseVelocity -> the echo's Gripper. The answers are taken by a second transport
+    on its own thread (a short GIL switch interval), so an answer that arrives while this
+    thread still sends the rest of a cycle is timed when it arrives."""
     transport = transport_from_args(args)
+    receiver = transport_from_args(args)
     answers: dict[int, int] = {}
-    transport.subscribe(lambda m: answers.__setitem__(m.seq, time.perf_counter_ns()), (Gripper,))
+    receiver.subscribe(lambda m: answers.__setitem__(m.seq, time.perf_counter_ns()), (Gripper,))
+    stop = threading.Event()
+
+    def receive() -> None:
+        while not stop.is_set():
+            receiver.poll(0.01)
+
+    sys.setswitchinterval(1e-4)
+    thread = threading.Thread(target=receive, daemon=True)
+    thread.start()
     rtts_us: list[float] = []
     lost = 0
     warmup_deadline = time.monotonic() + 10.0  # routes (Zenoh) settle before timing starts
     seq = 0
     while args.warmup and time.monotonic() < warmup_deadline:
         seq += 1
-        transport.publish(BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000))
-        transport.poll(0.1)
+        transport.publish_cycle([BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000)])
+        time.sleep(0.1)
         if len(answers) >= args.warmup:
             break
     first = seq + 1
     cpu0 = time.process_time()
     for seq in range(first, first + args.rounds):
+        stamp = time.time_ns() // 1000
+        cycle = [BaseVelocity(v=0.1, seq=seq, stamp_us=stamp)]
+        if args.cycle:
+            cycle += [
+                ArmTarget(mode=ArmMode.CARTESIAN, ee_position=(0.4, 0.0, 0.3), seq=seq),
+                HandJoints(seq=seq),
+                ModeState(mode=TeleopMode.ACTIVE, subsystems=1, seq=seq),
+            ]
         sent = time.perf_counter_ns()
-        transport.publish(BaseVelocity(v=0.1, seq=seq, stamp_us=time.time_ns() // 1000))
+        transport.publish_cycle(cycle)
         deadline = time.monotonic() + 0.5
         while seq not in answers and time.monotonic() < deadline:
-            transport.poll(0.05)
+            time.sleep(0.0002)
         if seq in answers:
             rtts_us.append((answers[seq] - sent) / 1000)
         else:
             lost += 1
         time.sleep(args.interval)
-    cpu_s = time.process_time() - cpu0
+    cpu_s = time.process_time() - cpu0  # this process: sender and receiver thread
+    stop.set()
+    thread.join(timeout=1.0)
     rtts_us.sort()
     p99 = rtts_us[int(0.99 * (len(rtts_us) - 1))] if rtts_us else None
     summary = {
         "transport": transport.name,
+        "cycle": args.cycle,
         "rounds": args.rounds,
         "lost": lost,
         "rtt_median_us": statistics.median(rtts_us) if rtts_us else None,
         "rtt_p99_us": p99,
         "one_way_median_us": statistics.median(rtts_us) / 2 if rtts_us else None,
         "one_way_p99_us": p99 / 2 if p99 is not None else None,
-        "cpu_s": cpu_s,  # this process: one publish and one receive per round
-        "rejects": dataclasses.asdict(transport.rejects),
+        "cpu_s": cpu_s,
+        "rejects": dataclasses.asdict(receiver.rejects),
     }
+    receiver.close()
     transport.close()
     print(json.dumps(summary), flush=True)
     return 0
@@ -249,6 +278,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--timeout", type=float, default=10.0, help="receive/echo: give up after")
         p.add_argument("--interval", type=float, default=0.001, help="publish: s between sends")
         p.add_argument("--warmup", type=int, default=0, help="ping: untimed answered rounds first")
+        p.add_argument(
+            "--cycle", action="store_true", help="ping: the base in a full command cycle"
+        )
     args = parser.parse_args(argv)
     return {"receive": _receive, "publish": _publish, "echo": _echo, "ping": _ping}[args.role](args)
 

@@ -9,8 +9,9 @@ waits in front of a command and a slow reader never holds one back.
 
 "Dropped when late": the sender renders only when the previous frame is out, the wire
 drops rather than queues (Zenoh ``CongestionControl.DROP``), and ``ViewReceiver`` keeps
-the newest frame only, refusing any frame that is not newer than the last one taken
-(same session: a higher seq; a new session: a newer stamp; ``SessionFreshness``).
+the newest frame only, refusing any frame that is not newer than the last one taken from
+its sender (a higher seq within its session; ``SessionFreshness``, which never compares
+clocks).
 
 Round trip: each frame echoes the stamp of the newest Heartbeat the robot had received
 (``echo_stamp_us``, the operator's wall clock when it sent it) and how long the robot
@@ -126,7 +127,7 @@ class ViewReceiver:
         self._freshness = SessionFreshness()
         self._lock = threading.Lock()
         self.accepted = 0
-        self.late = 0  # out of order, replayed or from a replaced session
+        self.late = 0  # out of order or replayed
         self.bad = 0  # undecodable or invalid
 
     def add(self, callback: ViewCallback) -> None:
@@ -143,7 +144,7 @@ class ViewReceiver:
             return False
         with self._lock:  # accept and hand on in one step: callbacks see frames in order
             try:
-                self._freshness.accept(frame.session, frame.seq, frame.stamp_us)
+                self._freshness.accept(frame.session, frame.seq)
             except StaleCounter:
                 self.late += 1
                 return False

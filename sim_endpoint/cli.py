@@ -5,8 +5,12 @@ watchdog, e-stop) and publishes RobotState back at a fixed rate.
 
 Snapshots: besides --snapshot-every, send the process SIGUSR1 (`kill -USR1 PID`)
 to write one PNG of the scene's fixed camera into --snapshot-dir at the next
-tick. SIGTERM / SIGINT stop it cleanly (exit status 0). A bad flag is one line naming it
-and exit status 2; a transport that cannot open is one line and exit status 1.
+tick. SIGUSR2 releases a latched e-stop locally (an operator at the robot; the lease
+holder must still send a zero/hold before anything moves). SIGTERM / SIGINT stop it
+cleanly (exit status 0). `--key-file` (or the systemd credential gesture-teleop.key)
+makes it verify every command's MAC; without one it warns that commands are not
+authenticated. A bad flag is one line naming it and exit status 2; a transport that
+cannot open is one line and exit status 1.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from gesture_teleop.common.errors import EXIT_FAILURE, OneLineParser, report
+from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_USAGE, OneLineParser, report
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
 
@@ -43,9 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog=PROG,
         description="PyBullet endpoint: consumes teleop commands over LCM, CAN or Zenoh and "
-        "emulates the robot (speed/acceleration limits, watchdog, e-stop), publishing "
-        "RobotState and its camera view back. "
-        "SIGUSR1 writes a snapshot PNG; SIGTERM/SIGINT exit cleanly.",
+        "emulates the robot (speed/acceleration limits, watchdog, e-stop, command authority), "
+        "publishing RobotState and its camera view back. SIGUSR1 writes a snapshot PNG; "
+        "SIGUSR2 releases a latched e-stop locally; SIGTERM/SIGINT exit cleanly.",
         epilog="Default scenes: "
         + ", ".join(f"{robot} -> {scene}" for robot, scene in DEFAULT_SCENE.items())
         + ". See docs/SIM.md.",
@@ -213,8 +217,14 @@ def main(argv: list[str] | None = None) -> int:
         format="%(asctime)s gesture-sim %(levelname)s %(message)s",
     )
     from gesture_teleop.common.notify import Notifier
-    from gesture_teleop.protocol.transports import transport_from_args
+    from gesture_teleop.protocol.authority import NO_KEY_WARNING, KeyFileError
+    from gesture_teleop.protocol.transports import key_from_args, transport_from_args
     from gesture_teleop.sim_endpoint.config import EndpointConfig, ViewConfig
+
+    try:  # before anything loads PyBullet (it prints its banner): a bad key is one line
+        key_from_args(args)
+    except KeyFileError as exc:
+        return report(exc, PROG, EXIT_USAGE)
 
     if args.gui and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--gui needs a display (DISPLAY is not set)")
@@ -252,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     check_transport_flags(parser, args)
     try:
         transport = transport_from_args(args)
+    except KeyFileError as exc:
+        return report(exc, PROG, EXIT_USAGE)
     except Exception as exc:  # the network or bus is not there (yet): worth a restart
         return report(f"--transport {args.transport}: {exc}", PROG, EXIT_FAILURE)
     announce = getattr(transport, "announce", None)
@@ -274,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGINT, lambda *_: endpoint.request_stop())
         signal.signal(signal.SIGUSR1, lambda *_: endpoint.request_snapshot())
+        signal.signal(signal.SIGUSR2, lambda *_: endpoint.request_local_release())
         if args.pidfile:
             args.pidfile.write_text(f"{os.getpid()}\n")
         log.info(
@@ -285,7 +298,11 @@ def main(argv: list[str] | None = None) -> int:
             config.state_rate_hz,
             config.watchdog_ms,
         )
-        notifier.notify_ready(f"{config.robot} in {config.scene_name}")
+        status = f"{config.robot} in {config.scene_name}"
+        if not transport.keyed:
+            log.warning("%s", NO_KEY_WARNING)
+            status += f"; {NO_KEY_WARNING}"
+        notifier.notify_ready(status)
         started = time.monotonic()
         stats = endpoint.run(on_tick=notifier.tick)
         notifier.stopping()

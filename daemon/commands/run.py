@@ -25,6 +25,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "zenoh_connect": ("transport", "zenoh_connect"),
     "zenoh_listen": ("transport", "zenoh_listen"),
     "zenoh_config": ("transport", "zenoh_config"),
+    "key_file": ("transport", "key_file"),
     "source": ("source", "spec"),
     "width": ("source", "width"),
     "height": ("source", "height"),

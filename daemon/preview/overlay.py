@@ -173,6 +173,10 @@ def status_panel(commands: Commands, status: Any, view: str = "") -> Panel:
             header,
         ),
     ]
+    robot = getattr(status, "link_text", "unknown")
+    keyed = getattr(status, "keyed", False)
+    key = "" if keyed else "  NO KEY: not authenticated"
+    lines.append((f"robot: {robot}{key}", WHITE if keyed else RED))
     lines += [(line, (200, 255, 200)) for line in command_lines(commands)]
     return Panel(tuple(lines))
 

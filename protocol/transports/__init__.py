@@ -33,6 +33,7 @@ __all__ = [
     "Transport",
     "add_transport_arguments",
     "add_zenoh_arguments",
+    "key_from_args",
     "open_transport",
     "transport_from_args",
     "zenoh_options",
@@ -46,6 +47,8 @@ def open_transport(name: str, **options) -> Transport:
     can:    interface="socketcan", channel="can0", plus any python-can Bus keyword
     zenoh:  robot_name="robot", mode=None (peer), connect=(), listen=(), config_file=None
     inproc: bus="default", channel_prefix="GT_"
+    every:  key=None (32 bytes: sign and verify with it; None: the empty-key MAC, no
+            authenticity, see protocol/authority.py)
     """
     try:
         module_name, class_name = TRANSPORTS[name]
@@ -89,6 +92,15 @@ def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_CHANNEL_PREFIX,
         help="prefix of the LCM channel names, one per robot (default: %(default)s)",
     )
+    group.add_argument(
+        "--key-file",
+        metavar="PATH",
+        default=None,
+        help="32-byte key (mode 0600, `gesture-daemon keygen`) that signs and verifies every "
+        "message (default: the systemd credential gesture-teleop.key if present, else none: "
+        "NOT authenticated)",
+    )
+
     add_zenoh_arguments(parser)
 
 
@@ -140,11 +152,23 @@ def zenoh_options(args: argparse.Namespace) -> dict:
     }
 
 
+def key_from_args(args: argparse.Namespace) -> bytes | None:
+    """The key named by --key-file (or the systemd credential); None for no key. Raises
+    authority.KeyFileError with a one-line message."""
+    from gesture_teleop.protocol.authority import load_key, resolve_key_file
+
+    path = resolve_key_file(getattr(args, "key_file", None))
+    return None if path is None else load_key(path)
+
+
 def transport_from_args(args: argparse.Namespace) -> Transport:
+    key = key_from_args(args)
     if args.transport == "lcm":
-        return open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix)
+        return open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix, key=key)
     if args.transport == "can":
-        return open_transport("can", interface=args.can_interface, channel=args.can_channel)
+        return open_transport(
+            "can", interface=args.can_interface, channel=args.can_channel, key=key
+        )
     if args.transport == "zenoh":
-        return open_transport("zenoh", **zenoh_options(args))
-    return open_transport("inproc", channel_prefix=args.channel_prefix)
+        return open_transport("zenoh", key=key, **zenoh_options(args))
+    return open_transport("inproc", channel_prefix=args.channel_prefix, key=key)

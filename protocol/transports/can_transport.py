@@ -17,11 +17,27 @@ import select
 import socket
 import threading
 from collections import deque
+from collections.abc import Sequence
 
 import can
-from gesture_teleop.protocol.can_codec import CanCodec, CanReceiver
-from gesture_teleop.protocol.errors import Malformed, RejectedMessage, RejectTally, UnknownType
-from gesture_teleop.protocol.messages import Message, RejectCounters
+from gesture_teleop.protocol.authority import CycleCounters, Gate
+from gesture_teleop.protocol.can_codec import (
+    MAX_CYCLE_FRAMES,
+    CanCodec,
+    CycleReceiver,
+    Received,
+    auth_specs,
+    encode_cycle,
+    new_can_session,
+)
+from gesture_teleop.protocol.errors import (
+    BadMac,
+    Malformed,
+    RejectedMessage,
+    RejectTally,
+    UnknownType,
+)
+from gesture_teleop.protocol.messages import BaseVelocity, Message, RejectCounters, RobotState
 from gesture_teleop.protocol.transports import DEFAULT_CAN_CHANNEL, DEFAULT_CAN_INTERFACE
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 from gesture_teleop.protocol.transports.receiver import Subscriptions
@@ -40,6 +56,7 @@ class CanTransport(Transport):
         interface: str = DEFAULT_CAN_INTERFACE,
         channel: str = DEFAULT_CAN_CHANNEL,
         channel_prefix: str | None = None,  # LCM only; CAN uses fixed ids (one bus per robot)
+        key: bytes | None = None,
         **bus_options,
     ) -> None:
         if interface == "udp_multicast" and channel == DEFAULT_CAN_CHANNEL:
@@ -57,12 +74,18 @@ class CanTransport(Transport):
             ) from error
         if interface == "udp_multicast":
             _enlarge_receive_buffer(self._bus)
+        self._init_authority(key)
         self._codec = CanCodec()
-        self._receiver = CanReceiver(self._codec)
+        self._session = new_can_session()
+        self._auth = auth_specs(self._codec)
+        self._cycles = CycleCounters()
+        self._receiver = CycleReceiver(self._codec, self.mac, lambda: self.gate.nonces())
         self._tally = RejectTally()
         self._subscriptions = Subscriptions()
         self._published_ids: set[int] = set()
         self._published_types: set[type] = set()
+        self._auth_ids = {spec.frame_id for spec in self._auth.values()}
+        self._skipped = False  # frames of our own types arrived since the last authenticator
         self._fd = self._bus_fileno()
         self._queue: deque[can.Message] = deque()
         self._closed = threading.Event()
@@ -83,14 +106,60 @@ class CanTransport(Transport):
 
     # --- send -------------------------------------------------------------------
 
-    def publish(self, msg: Message) -> None:
-        msg_type = type(msg)
-        frames = self._codec.encode(msg)
-        if msg_type not in self._published_types:
-            self._published_types.add(msg_type)
-            self._published_ids.update(self._codec.frame_ids(msg_type))
-        for frame_id, data in frames:
-            self._bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+    @property
+    def session(self) -> int:
+        """This sender run's 16-bit session id (in every authenticator frame it sends)."""
+        return self._session
+
+    def set_gate(self, gate: Gate) -> None:
+        super().set_gate(gate)
+        self._receiver.early_stop = gate.honours_unauthenticated_stop
+
+    def publish(self, msg: Message, *, nonce: int = 0) -> None:
+        self.publish_cycle((msg,), nonce=nonce)
+
+    def publish_cycle(self, msgs: Sequence[Message], *, nonce: int = 0) -> None:
+        """The messages' frames back to back, then one authenticator frame covering them.
+        A BaseVelocity closes its cycle (the base twist must not wait for the arm and hand
+        frames behind it: it costs one authenticator frame more per command set), and a
+        cycle wider than 15 frames is split."""
+        for chunk in self._chunks(msgs):
+            role = "robot" if any(isinstance(m, RobotState) for m in chunk) else "daemon"
+            auth = self._auth[role]
+            frames = encode_cycle(
+                self._codec,
+                chunk,
+                mac=self.mac,
+                session=self._session,
+                nonce=nonce,
+                counter=self._cycles.next(nonce),
+                auth=auth,
+            )
+            for msg in chunk:
+                if type(msg) not in self._published_types:
+                    self._published_types.add(type(msg))
+                    self._published_ids.update(self._codec.frame_ids(type(msg)))
+            for frame_id, data in frames:
+                message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+                try:
+                    self._bus.send(message)
+                except can.CanError as error:  # bus-off, a full queue, no route: as OSError
+                    raise OSError(f"CAN send failed: {error}") from error
+
+    def _chunks(self, msgs: Sequence[Message]) -> list[list[Message]]:
+        chunks: list[list[Message]] = [[]]
+        size = 0
+        for msg in msgs:
+            n = len(self._codec.frames[type(msg)])
+            if size + n > MAX_CYCLE_FRAMES and chunks[-1]:
+                chunks.append([])
+                size = 0
+            chunks[-1].append(msg)
+            size += n
+            if isinstance(msg, BaseVelocity):
+                chunks.append([])
+                size = 0
+        return [c for c in chunks if c]
 
     def publish_raw(self, frame_id: int, data: bytes, is_extended_id: bool = False) -> None:
         """Send an arbitrary frame (tests and the flood tool)."""
@@ -150,32 +219,62 @@ class CanTransport(Transport):
             accepted += self.handle_frame(frame)
         return accepted
 
-    def handle_frame(self, frame: can.Message | None) -> bool:
-        """Process one received frame as `poll` does (None: undecodable bus input)."""
+    def handle_frame(self, frame: can.Message | None) -> int:
+        """Process one received frame as `poll` does (None: undecodable bus input); returns
+        how many messages it dispatched (an authenticator frame releases its cycle)."""
         try:
-            if frame is None:
-                raise Malformed("undecodable frame from the bus")
-            if frame.is_error_frame or frame.is_remote_frame:
-                raise Malformed("error or remote frame")
-            if frame.is_extended_id or frame.is_fd:
-                raise UnknownType(f"extended or FD frame id {frame.arbitration_id:#x}")
-            if frame.arbitration_id in self._published_ids:
-                return False  # our own traffic looped back
-            spec = self._codec.by_id.get(frame.arbitration_id)
-            if spec is not None and not self._subscriptions.wants(spec.msg_type):
-                return False
-            msg = self._receiver.feed(frame.arbitration_id, bytes(frame.data))
+            received = self._receive(frame)
         except RejectedMessage as error:
-            self._tally.count(error)
-            log.debug("rejected: %s", error)
-            return False
+            self._count(error)
+            return 0
         except Exception as error:  # a decoder bug must not kill the receive loop
             self._tally.count(Malformed(f"{type(error).__name__}: {error}"))
-            return False
-        if msg is None:
-            return False
-        self._subscriptions.dispatch(msg)
-        return True
+            return 0
+        if received is None:
+            return 0
+        for _ in range(received.dropped):
+            self._tally.count(BadMac("a frame set no authenticator covered"))
+        for error in received.refused:
+            self._count(error)
+        dispatched = 0
+        for msg, origin in received.messages:
+            if not self._subscriptions.wants(type(msg)):
+                continue
+            try:
+                self.gate.admit(msg, origin)
+            except RejectedMessage as error:
+                self._count(error)
+                continue
+            self._subscriptions.dispatch(msg)
+            dispatched += 1
+        return dispatched
+
+    def _receive(self, frame: can.Message | None) -> Received | None:
+        if frame is None:
+            raise Malformed("undecodable frame from the bus")
+        if frame.is_error_frame or frame.is_remote_frame:
+            raise Malformed("error or remote frame")
+        if frame.is_extended_id or frame.is_fd:
+            raise UnknownType(f"extended or FD frame id {frame.arbitration_id:#x}")
+        frame_id, data = frame.arbitration_id, bytes(frame.data)
+        if frame_id in self._published_ids:
+            self._skipped = True
+            return None  # our own traffic looped back (or another sender of our types)
+        if frame_id not in self._auth_ids:
+            return self._receiver.feed(frame_id, data)
+        skipped, self._skipped = self._skipped, False
+        if len(data) == 8 and data[2] | data[3] << 8 == self._session:
+            return None  # our own authenticator looped back
+        try:
+            return self._receiver.feed(frame_id, data)
+        except BadMac:
+            if skipped:  # another sender's cycle of types we send ourselves: not ours
+                return None
+            raise
+
+    def _count(self, error: RejectedMessage) -> None:
+        self._tally.count(error)
+        log.debug("rejected: %s", error)
 
     def fileno(self) -> int:
         return self._fd if self._thread is None else self._wake_r

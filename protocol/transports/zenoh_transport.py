@@ -229,6 +229,7 @@ class ZenohTransport(Transport):
         listen: Sequence[str] = (),
         config_file: str | None = None,
         channel_prefix: str | None = None,  # LCM only; Zenoh keys are gt/<robot>/<message>
+        key: bytes | None = None,
     ) -> None:
         self.options = ZenohOptions(
             robot_name=robot_name,
@@ -246,12 +247,18 @@ class ZenohTransport(Transport):
         _OPEN_SESSIONS.add(self)
         # The wire-independent part, as in lcm_transport.py and inproc.py: one codec,
         # one LcmReceiver (decode, validate, freshness, reject counting).
+        # The MAC covers the logical LCM channel name, so a message signed for Zenoh is the
+        # same bytes as over LCM, and the robot's gate (nonce, lease, zero first) applies.
         prefix = DEFAULT_CHANNEL_PREFIX
-        self._codec = LcmCodec()
+        self._init_authority(key)
+        self._codec = LcmCodec(mac=self.mac)
         self._tally = RejectTally()
         self._subscriptions = Subscriptions()
         self._published: set[type] = set()
-        self._receiver = LcmReceiver(prefix, self._subscriptions, self._tally, self._published)
+        self._receiver = LcmReceiver(
+            prefix, self._subscriptions, self._tally, self._published, self, self._codec
+        )
+        self._channel_of_type = {t: channel_name(t, prefix) for t in MESSAGE_KEYS}
         self._channel_of_key = {
             robot_key(robot_name, leaf): channel_name(t, prefix) for t, leaf in MESSAGE_KEYS.items()
         }
@@ -301,9 +308,9 @@ class ZenohTransport(Transport):
             self._publishers[msg_type] = publisher
         return publisher
 
-    def publish(self, msg: Message) -> None:
+    def publish(self, msg: Message, *, nonce: int = 0) -> None:
         msg_type = type(msg)
-        data = self._codec.encode(msg)
+        data = self._codec.encode(msg, nonce=nonce, channel=self._channel_of_type[msg_type])
         self._publisher(msg_type).put(data)
         self._published.add(msg_type)
 
