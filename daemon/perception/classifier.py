@@ -19,11 +19,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.daemon.perception.datasets import to_pixel_units
 from gesture_teleop.daemon.perception.features import (
     FEATURE_SIZE,
     FEATURE_VERSION,
     hand_features_batch,
+    to_pixel_units,
 )
 from gesture_teleop.daemon.perception.mlp import MLP
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture, HandObservation

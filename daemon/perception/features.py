@@ -1,7 +1,7 @@
 """Gesture features from 21 hand landmarks.
 
 Input points are pixel-proportional (x and z scaled by the image width, y by the
-height; see datasets.to_pixel_units), so the hand's shape is not squashed by the
+height; see :func:`to_pixel_units`), so the hand's shape is not squashed by the
 image aspect ratio. The feature vector is:
 
 - handedness-normalised: a left hand (as it appears in the image) is mirrored in x
@@ -27,6 +27,35 @@ _CHAINS = np.array(
 )
 FEATURE_SIZE = 20 * 2 + 20 + 5 + 5 + 2 + 1
 _DEPTH_CLIP = 2.0
+
+
+def aspect_from_world(landmarks: np.ndarray, world: np.ndarray) -> float:
+    """Image width/height estimated from how normalised x, y scale against metric x, y."""
+    x, y = landmarks[:, 0] - landmarks[:, 0].mean(), landmarks[:, 1] - landmarks[:, 1].mean()
+    wx, wy = world[:, 0] - world[:, 0].mean(), world[:, 1] - world[:, 1].mean()
+    sx, sy = (x @ wx) / max(wx @ wx, 1e-12), (y @ wy) / max(wy @ wy, 1e-12)
+    if sx <= 1e-9 or sy <= 1e-9:
+        return 1.0
+    return float(np.clip(sy / sx, 0.25, 4.0))
+
+
+def to_pixel_units(
+    landmarks: np.ndarray,
+    world: np.ndarray | None = None,
+    image_size: tuple[int, int] | None = None,
+) -> np.ndarray:
+    """Normalised image landmarks -> pixel-proportional (x, z by width, y by height).
+
+    Uses ``image_size`` if given, else the aspect estimated from world landmarks, else
+    square pixels."""
+    lm = np.asarray(landmarks, float)
+    if image_size is not None:
+        aspect = image_size[0] / image_size[1]
+    elif world is not None:
+        aspect = aspect_from_world(lm, np.asarray(world, float))
+    else:
+        aspect = 1.0
+    return lm * np.array([aspect, 1.0, aspect])
 
 
 def _straightness(points: np.ndarray) -> np.ndarray:

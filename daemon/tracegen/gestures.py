@@ -19,7 +19,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.daemon.perception import handmodel as hm
+from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.types import Gesture
 
 SHAPES_FILE = Path(__file__).resolve().parent / "real_shapes.json"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import cv2
 import pytest
-from gesture_teleop.daemon.perception import datasets
+from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
 from gesture_teleop.daemon.perception.hands import HandTracker
 from gesture_teleop.daemon.perception.models import ensure_models

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gesture_teleop.daemon.perception import datasets
-from gesture_teleop.daemon.perception.augment import (
+from gesture_teleop.training import datasets
+from gesture_teleop.training.augment import (
     AugmentConfig,
     augment,
     orientation_label_2d,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gesture_teleop.daemon.perception import datasets
+from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import (
     DEFAULT_WEIGHTS,
     GestureClassifier,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gesture_teleop.daemon.perception import datasets
-from gesture_teleop.daemon.perception import handmodel as hm
+from gesture_teleop.training import datasets
+from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.features import (
     FEATURE_SIZE,
     hand_features,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gesture_teleop.daemon.perception import datasets
+from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.features import hand_features_batch
 from gesture_teleop.daemon.perception.mlp import HIDDEN, MLP, TrainConfig, softmax, train
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.daemon.perception import datasets
-from gesture_teleop.daemon.perception import handmodel as hm
+from gesture_teleop.training import datasets
+from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.types import Gesture
 
 # Landmarks and pixels of 24 random poses on sampled skeletons (plus the default pose), as

@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.daemon.perception import datasets
-from gesture_teleop.daemon.perception.augment import (
+from gesture_teleop.training import datasets
+from gesture_teleop.training.augment import (
     AugmentConfig,
     augment,
     orientation_label_2d,

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.daemon.perception import handmodel as hm
+from gesture_teleop.daemon.perception.features import to_pixel_units
+from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 
 CLASS_INDEX = {g: i for i, g in enumerate(GESTURE_CLASSES)}
@@ -282,35 +283,6 @@ def load_kazuhito_csv(path: Path, label_map: dict[int, Gesture] | None = None) -
         np.concatenate([labels, labels]),
         f"kazuhito:{Path(path).name}",
     )
-
-
-def aspect_from_world(landmarks: np.ndarray, world: np.ndarray) -> float:
-    """Image width/height estimated from how normalised x, y scale against metric x, y."""
-    x, y = landmarks[:, 0] - landmarks[:, 0].mean(), landmarks[:, 1] - landmarks[:, 1].mean()
-    wx, wy = world[:, 0] - world[:, 0].mean(), world[:, 1] - world[:, 1].mean()
-    sx, sy = (x @ wx) / max(wx @ wx, 1e-12), (y @ wy) / max(wy @ wy, 1e-12)
-    if sx <= 1e-9 or sy <= 1e-9:
-        return 1.0
-    return float(np.clip(sy / sx, 0.25, 4.0))
-
-
-def to_pixel_units(
-    landmarks: np.ndarray,
-    world: np.ndarray | None = None,
-    image_size: tuple[int, int] | None = None,
-) -> np.ndarray:
-    """Normalised image landmarks -> pixel-proportional (x, z by width, y by height).
-
-    Uses ``image_size`` if given, else the aspect estimated from world landmarks, else
-    square pixels."""
-    lm = np.asarray(landmarks, float)
-    if image_size is not None:
-        aspect = image_size[0] / image_size[1]
-    elif world is not None:
-        aspect = aspect_from_world(lm, np.asarray(world, float))
-    else:
-        aspect = 1.0
-    return lm * np.array([aspect, 1.0, aspect])
 
 
 def load_trace(
