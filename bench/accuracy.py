@@ -22,11 +22,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
 from gesture_teleop.daemon.perception.hands import HandTracker
 from gesture_teleop.daemon.perception.models import ensure_models
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture, HandObservation
+from gesture_teleop.training import datasets
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SYNTH_SEED = 1000  # the shipped model is trained with seed 0

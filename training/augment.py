@@ -23,8 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
 from gesture_teleop.daemon.perception.types import Gesture
+from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
 
 _FINGERS = np.array([[5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]])
 _THUMB = np.array([1, 2, 3, 4])

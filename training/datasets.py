@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.perception.features import to_pixel_units
-from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
+from gesture_teleop.training import handmodel as hm
 
 CLASS_INDEX = {g: i for i, g in enumerate(GESTURE_CLASSES)}
 KAZUHITO_LABELS = {0: Gesture.OPEN_PALM, 1: Gesture.CLOSED_FIST, 2: Gesture.POINTING_UP}

@@ -13,16 +13,16 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from gesture_teleop.daemon.perception.classifier import DEFAULT_THRESHOLD, GestureClassifier
+from gesture_teleop.daemon.perception.features import hand_features_batch
+from gesture_teleop.daemon.perception.mlp import TrainConfig, train
+from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 from gesture_teleop.training import datasets
 from gesture_teleop.training.augment import (
     AugmentConfig,
     augment,
     orientation_label_2d,
 )
-from gesture_teleop.daemon.perception.classifier import DEFAULT_THRESHOLD, GestureClassifier
-from gesture_teleop.daemon.perception.features import hand_features_batch
-from gesture_teleop.daemon.perception.mlp import TrainConfig, train
-from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 
 
 @dataclass(slots=True)

@@ -14,9 +14,9 @@ import json
 import sys
 from pathlib import Path
 
-from gesture_teleop.training.augment import AugmentConfig
 from gesture_teleop.daemon.perception.classifier import DEFAULT_THRESHOLD
 from gesture_teleop.daemon.perception.mlp import TrainConfig
+from gesture_teleop.training.augment import AugmentConfig
 from gesture_teleop.training.train import TrainingOptions, train_classifier
 
 HELP = "train the gesture MLP from landmark CSVs, traces and synthetic hands"

@@ -19,8 +19,8 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.types import Gesture
+from gesture_teleop.training import handmodel as hm
 
 SHAPES_FILE = Path(__file__).resolve().parent / "real_shapes.json"
 

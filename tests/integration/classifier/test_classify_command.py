@@ -15,8 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from gesture_teleop.daemon.perception.features import aspect_from_world
 from gesture_teleop.daemon.perception.debounce import DEFAULT_ENTER_FRAMES
+from gesture_teleop.daemon.perception.features import aspect_from_world
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES
 
 NAMES = {str(g) for g in GESTURE_CLASSES}

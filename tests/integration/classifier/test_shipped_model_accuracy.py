@@ -11,11 +11,11 @@ from pathlib import Path
 
 import cv2
 import pytest
-from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
 from gesture_teleop.daemon.perception.hands import HandTracker
 from gesture_teleop.daemon.perception.models import ensure_models
 from gesture_teleop.daemon.perception.types import Gesture
+from gesture_teleop.training import datasets
 
 G = Gesture
 FLOORS = {

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gesture_teleop.daemon.perception.types import Gesture
 from gesture_teleop.training import datasets
 from gesture_teleop.training.augment import (
     AugmentConfig,
     augment,
     orientation_label_2d,
 )
-from gesture_teleop.daemon.perception.types import Gesture
 
 IDX = datasets.CLASS_INDEX
 

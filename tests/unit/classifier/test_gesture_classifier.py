@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import (
     DEFAULT_WEIGHTS,
     GestureClassifier,
     GestureModelError,
 )
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation
+from gesture_teleop.training import datasets
 
 MP_CSV = "landmarks/mediapipe_tasks_testdata_gesture_landmarks.csv"
 

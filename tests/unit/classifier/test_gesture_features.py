@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gesture_teleop.training import datasets
-from gesture_teleop.training import handmodel as hm
 from gesture_teleop.daemon.perception.features import (
     FEATURE_SIZE,
     hand_features,
     hand_features_batch,
 )
+from gesture_teleop.training import datasets
+from gesture_teleop.training import handmodel as hm
 
 
 def _hand(archetype: str, seed: int) -> np.ndarray:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.features import hand_features_batch
 from gesture_teleop.daemon.perception.mlp import HIDDEN, MLP, TrainConfig, softmax, train
+from gesture_teleop.training import datasets
 
 
 def _reference_forward(model: MLP, x: np.ndarray) -> np.ndarray:

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from gesture_teleop.daemon.perception.types import Gesture
 from gesture_teleop.training import datasets
 from gesture_teleop.training import handmodel as hm
-from gesture_teleop.daemon.perception.types import Gesture
 
 # Landmarks and pixels of 24 random poses on sampled skeletons (plus the default pose), as
 # the model gave them before the synthesis and tracegen hand models were merged.

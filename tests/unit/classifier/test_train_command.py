@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.cli import main
-from gesture_teleop.training import datasets
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
+from gesture_teleop.training import datasets
 
 KAZUHITO = "csv/kazuhito00/keypoint.csv"
 
