@@ -1,15 +1,22 @@
-"""Gesture accuracy on the labelled real images of ../shared/data (none used in training).
+"""Gesture accuracy for people the classifier has never seen: leave-one-person-out (LOPO).
 
-Runs the real MediaPipe hand landmarker (IMAGE mode, 2 hands) and the gesture classifier
-on every image in MANIFEST.tsv, then prints per-class accuracy on detected hands, the
-confusion matrix, where MediaPipe found no hand (reported apart from misclassification),
-and MediaPipe's own expected landmarks for its gesture test hands (incl. two real
-ThumbUp hands). Writes the confusion matrix as a PNG.
+Every person of ../shared/data (training/sources.py lists them: Kazuhito00, each
+community source_repo, subhih, each sign-language-digits block, MediaPipe's test
+photos) is held out in turn: the model is trained with the shipped recipe on everyone
+else and tested on that person's real rows (and the rows turned from them: thumbs-down
+from their ThumbUp, FingerGun from their L-shaped Gun rows). 2D rows go through the
+classifier's 2D mode; photo hands are tested with the landmarks of the full and of the
+lite hand model. Prints, for each table (full, lite): accuracy per class, the hard
+negatives taken for ClosedFist / OpenPalm, and accuracy per person and class.
 
-    .venv/bin/python bench/accuracy.py [--model-variant full|lite] [--weights W.npz] [--errors]
+    nice -n 10 .venv/bin/python bench/accuracy.py lopo --model ensemble --save /tmp/e.npz
+    nice -n 10 .venv/bin/python bench/accuracy.py lopo --model seed000 --save /tmp/s.npz
+    .venv/bin/python bench/accuracy.py report /tmp/e.npz          # tables again, no training
+    .venv/bin/python bench/accuracy.py photos --model-variant lite  # secondary, see below
 
-The plot goes to docs/img/gesture_confusion.png (full hand model) or
-docs/img/gesture_confusion_lite.png (lite) unless ``--png`` says otherwise.
+``photos`` is the old in-distribution check: the shipped weights (trained on every
+person, so these photos included) through real MediaPipe on the labelled photos.
+Exit status 1 if a target is missed (see TARGETS).
 """
 
 from __future__ import annotations
@@ -17,209 +24,181 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections import Counter, defaultdict
 from pathlib import Path
 
-import cv2
 import numpy as np
-from gesture_teleop.daemon.perception.classifier import GestureClassifier
-from gesture_teleop.daemon.perception.hands import HandTracker
-from gesture_teleop.daemon.perception.models import ensure_models
-from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture, HandObservation
-from gesture_teleop.training import datasets
+from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-SYNTH_SEED = 1000  # the shipped model is trained with seed 0
-TARGETS = {Gesture.OPEN_PALM: 0.97, Gesture.CLOSED_FIST: 0.97, Gesture.POINTING_UP: 0.97,
-           Gesture.NONE: 0.90}  # fmt: skip
+ROOT = Path(__file__).resolve().parents[1]
+GESTURE_TARGET = 0.97
+NONE_TARGET = 0.97
+HARD_TARGETS = {"ClosedFist": 0.01, "OpenPalm": 0.02}
 
 
-def evaluate(data_dir: Path, classifier: GestureClassifier, hand_model: Path) -> dict:
-    images = datasets.load_manifest(data_dir)
+def _fmt(cell: tuple[int, int] | None) -> str:
+    if not cell or not cell[1]:
+        return "-"
+    return f"{cell[0] / cell[1]:.3f} ({cell[1]})"
+
+
+def report(p: dict[str, np.ndarray], out=sys.stdout) -> dict:
+    """Print the LOPO tables; returns the numbers (and whether every target is met)."""
+    from gesture_teleop.training import lopo
+
+    summary: dict = {"tables": {}, "passed": True}
+    for variant in lopo.VARIANTS:
+        print(
+            f"\n== LOPO, {variant} landmarks for the photos (2D rows in the 2D mode) ==", file=out
+        )
+        classes = lopo.class_table(p, variant)
+        print(f"  {'class':12} {'accuracy (rows)':>18}  target", file=out)
+        table = {"classes": {}, "hard_negatives": {}, "persons": {}}
+        for name, (hit, n) in classes.items():
+            if not n:
+                print(f"  {name:12} {'no rows':>18}", file=out)
+                continue
+            target = NONE_TARGET if name == "None" else GESTURE_TARGET
+            ok = hit / n >= target
+            summary["passed"] &= ok
+            table["classes"][name] = {"correct": hit, "rows": n, "accuracy": hit / n}
+            print(f"  {name:12} {_fmt((hit, n)):>18}  >= {target:.2f} "
+                  f"{'ok' if ok else 'MISSED'}", file=out)  # fmt: skip
+        print("\n  None rows by what the hand does (share taken for ClosedFist / OpenPalm / "
+              "any gesture; hard negatives: targets <= 1 % / <= 2 %):", file=out)  # fmt: skip
+        for tag, r in lopo.hard_negative_table(p, variant).items():
+            hard = tag in lopo.HARD_NEGATIVES
+            ok = r["ClosedFist"] <= HARD_TARGETS["ClosedFist"] and (
+                r["OpenPalm"] <= HARD_TARGETS["OpenPalm"]
+            )
+            if hard:
+                summary["passed"] &= ok
+            mark = ("ok" if ok else "MISSED") if hard else ""
+            table["hard_negatives"][tag] = r
+            print(f"  {tag:24} {r['rows']:5d} rows {len(r['persons']):2d} persons  "
+                  f"fist {r['ClosedFist']:6.1%}  palm {r['OpenPalm']:6.1%}  "
+                  f"any {r['any gesture']:6.1%}  {mark}", file=out)  # fmt: skip
+        missing = [t for t in lopo.HARD_NEGATIVES if t not in table["hard_negatives"]]
+        if missing:
+            print(f"  (no data for: {', '.join(missing)})", file=out)
+        print("\n  per person (accuracy (rows) per class):", file=out)
+        names = [str(g) for g in GESTURE_CLASSES]
+        print("  " + f"{'person':44}" + "".join(f"{n:>17}" for n in names), file=out)
+        for person, cells in lopo.person_table(p, variant).items():
+            table["persons"][person] = {k: list(v) for k, v in cells.items()}
+            print("  " + f"{person[:44]:44}" + "".join(f"{_fmt(cells.get(n)):>17}" for n in names),
+                  file=out)  # fmt: skip
+        summary["tables"][variant] = table
+    print("\nall targets met" if summary["passed"] else "\nTARGETS MISSED", file=out)
+    return summary
+
+
+def run_lopo(args: argparse.Namespace) -> int:
+    from gesture_teleop.training import lopo, sources
+    from gesture_teleop.training.train import TrainingOptions
+
+    options = TrainingOptions(model=args.model, seed=args.seed, epochs=args.epochs or None)
+    begin = time.monotonic()
+    corpus = sources.corpus(args.data)
+    pool = lopo.Pool.build(corpus, options)
+    persons = args.persons.split(",") if args.persons else lopo.test_persons(corpus)
+    print(f"model {args.model}: {len(corpus)} corpus rows, training pool {len(pool.data)}, "
+          f"{len(persons)} persons", flush=True)  # fmt: skip
+
+    def on_fold(person: str, result) -> None:
+        r = result.arrays()
+        acc = float((r["predicted"] == r["label"]).mean()) if len(r["label"]) else float("nan")
+        print(f"  fold {person}: {len(r['label'])} rows, accuracy {acc:.3f} "
+              f"({time.monotonic() - begin:.0f} s)", flush=True)  # fmt: skip
+
+    predictions = lopo.run(corpus, options, persons, pool=pool, on_fold=on_fold).arrays()
+    if args.save:
+        np.savez_compressed(args.save, model=np.array(args.model), **predictions)
+    summary = report(predictions)
+    summary["model"] = args.model
+    summary["seconds"] = time.monotonic() - begin
+    print(f"{summary['seconds']:.0f} s")
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0 if summary["passed"] else 1
+
+
+def run_report(args: argparse.Namespace) -> int:
+    with np.load(args.predictions, allow_pickle=False) as data:
+        p = {k: data[k] for k in data.files}
+    print(f"model {p.pop('model', '?')}")
+    summary = report(p)
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0 if summary["passed"] else 1
+
+
+def run_photos(args: argparse.Namespace) -> int:
+    """In-distribution: the shipped weights on the labelled photos (secondary)."""
+    import cv2
+    from gesture_teleop.daemon.perception.classifier import GestureClassifier
+    from gesture_teleop.daemon.perception.hands import HandTracker
+    from gesture_teleop.daemon.perception.models import ensure_models
+    from gesture_teleop.training import datasets, sources
+
+    data_dir = args.data or sources.data_dir()
+    classifier = GestureClassifier.load(args.weights, threshold=args.threshold)
     confusion: dict[Gesture, Counter] = defaultdict(Counter)
-    no_hand: Counter = Counter()
-    images_per_class: Counter = Counter()
     errors = []
-    records: list[tuple[Gesture, np.ndarray]] = []
-    unlabelled = 0
-    with HandTracker(hand_model, running_mode="image", num_hands=2) as tracker:
-        for item in images:
+    model = ensure_models(variant=args.model_variant).hand
+    with HandTracker(model, running_mode="image", num_hands=2) as tracker:
+        for item in datasets.load_manifest(data_dir):
             if item.gesture is None and not item.boxes:
                 continue
             image = cv2.imread(str(item.path))
-            if image is None:
-                raise SystemExit(f"cannot read {item.path}")
-            h, w = image.shape[:2]
+            size = (image.shape[1], image.shape[0])
             hands = tracker.detect(image)
-            expected_any = item.gesture or item.boxes[0][0]
-            images_per_class[expected_any] += 1
-            if not hands:
-                no_hand[(expected_any, item.label.startswith("NoHand"))] += 1
-                continue
-            probabilities = classifier.probabilities(hands, (w, h))
-            decisions = classifier.decide(probabilities)
-            for hand, row, (gesture, score) in zip(hands, probabilities, decisions, strict=True):
-                expected = item.hand_label(hand.landmarks, w, h)
+            for hand, (got, score) in zip(hands, classifier.classify_batch(hands, size),
+                                          strict=True):  # fmt: skip
+                expected = item.hand_label(hand.landmarks, *size)
                 if expected is None:
-                    unlabelled += 1
                     continue
-                confusion[expected][gesture] += 1
-                records.append((expected, row))
-                if gesture is not expected:
-                    errors.append((str(item.path.relative_to(data_dir)), expected, gesture, score))
-    return {
-        "confusion": confusion,
-        "no_hand": no_hand,
-        "images": images_per_class,
-        "errors": errors,
-        "unlabelled": unlabelled,
-        "records": records,
-    }
-
-
-def threshold_sweep(classifier: GestureClassifier, records, thresholds) -> list[tuple]:
-    """Per-class accuracy if the score threshold were different (same probabilities)."""
-    rows = []
-    saved = classifier.threshold
-    try:
-        for t in thresholds:
-            classifier.threshold = t
-            hits: Counter = Counter()
-            totals: Counter = Counter()
-            for expected, row in records:
-                totals[expected] += 1
-                hits[expected] += classifier.decide(row)[0][0] is expected
-            rows.append((t, {g: hits[g] / totals[g] for g in totals}))
-    finally:
-        classifier.threshold = saved
-    return rows
-
-
-def mediapipe_expected(data_dir: Path, classifier: GestureClassifier) -> list[tuple]:
-    """Classify MediaPipe's expected landmarks for its gesture test images."""
-    path = data_dir / "landmarks" / "mediapipe_tasks_testdata_gesture_landmarks.csv"
-    data, names = datasets.load_mediapipe_landmark_csv(path)
-    rows = []
-    for name, points, right, label in zip(names, data.points, data.right, data.labels, strict=True):
-        # points are pixel-proportional already: a 1x1 "image" keeps them as they are
-        hand = HandObservation("Right" if right else "Left", points)
-        gesture, score = classifier.classify(hand, (1, 1))
-        rows.append((name, GESTURE_CLASSES[label], gesture, score))
-    return rows
-
-
-def synthetic_held_out(classifier: GestureClassifier, n_per_class: int, seed: int) -> dict:
-    """Per-class accuracy on fresh synthetic hands (a seed the shipped model never saw):
-    the only numbers there are for FingerGun."""
-    data = datasets.synthesize(n_per_class, seed=seed)
-    hands = [
-        HandObservation("Right" if r else "Left", p / np.array([640.0, 480.0, 640.0]))
-        for p, r in zip(data.points, data.right, strict=True)
-    ]
-    got = classifier.classify_batch(hands, (640, 480))
-    out = {}
-    for k, g in enumerate(GESTURE_CLASSES):
-        idx = np.flatnonzero(data.labels == k)
-        out[g] = float(np.mean([got[i][0] is g for i in idx]))
-    return out
-
-
-def plot(confusion: dict[Gesture, Counter], path: Path, variant: str = "full") -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = [g for g in GESTURE_CLASSES if g in confusion]
-    matrix = np.array([[confusion[r][c] for c in GESTURE_CLASSES] for r in rows], float)
-    share = matrix / np.maximum(matrix.sum(axis=1, keepdims=True), 1)
-    fig, ax = plt.subplots(figsize=(7.5, 4.0))
-    ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
-    for i in range(len(rows)):
-        for j in range(len(GESTURE_CLASSES)):
-            if matrix[i, j]:
-                color = "white" if share[i, j] > 0.5 else "black"
-                ax.text(j, i, f"{int(matrix[i, j])}", ha="center", va="center", color=color)
-    ax.set_xticks(
-        range(len(GESTURE_CLASSES)), [str(g) for g in GESTURE_CLASSES], rotation=25, ha="right"
-    )
-    ax.set_yticks(range(len(rows)), [str(r) for r in rows])
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true (MANIFEST my_label)")
-    ax.set_title(f"Gesture classifier on real images (detected hands, {variant} hand model)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+                confusion[expected][got] += 1
+                if got is not expected:
+                    errors.append((item.path.relative_to(data_dir), expected, got, score))
+    print(f"weights: {args.weights or 'shipped default'}, {args.model_variant} hand model "
+          "(IN-DISTRIBUTION: these photos are in the training data)")  # fmt: skip
+    for g in GESTURE_CLASSES:
+        total = sum(confusion[g].values())
+        if total:
+            print(f"  {g!s:11} {confusion[g][g]:4d}/{total:<4d} {confusion[g][g] / total:7.1%}")
+    if args.errors:
+        for path, expected, got, score in errors:
+            print(f"  {path}: {expected} -> {got} ({score:.2f})")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", type=Path, default=DATA)
-    parser.add_argument("--weights", type=Path, default=None)
-    parser.add_argument("--threshold", type=float, default=None)
-    parser.add_argument("--png", type=Path, default=None, help="confusion plot (see above)")
-    parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
-    parser.add_argument("--synthetic", type=int, default=300, help="synthetic hands per class")
-    parser.add_argument("--errors", action="store_true", help="list every misclassified hand")
-    parser.add_argument("--model-variant", choices=("full", "lite"), default="full")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("lopo", help="leave-one-person-out (trains one model per person)")
+    p.add_argument("--model", choices=("seed000", "ensemble"), default="ensemble")
+    p.add_argument("--persons", default="", help="comma-separated subset (default: everyone)")
+    p.add_argument("--epochs", type=int, default=0, help="override the recipe (quick checks)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--save", type=Path, help="write the predictions (.npz) for `report`")
+    p.add_argument("--json", type=Path, help="write the tables as JSON")
+    p.add_argument("--data", type=Path, default=None, help="shared data folder")
+    p.set_defaults(run=run_lopo)
+    r = sub.add_parser("report", help="print the tables of saved LOPO predictions")
+    r.add_argument("predictions", type=Path)
+    r.add_argument("--json", type=Path)
+    r.set_defaults(run=run_report)
+    ph = sub.add_parser("photos", help="in-distribution check of a weights file on the photos")
+    ph.add_argument("--weights", type=Path, default=None)
+    ph.add_argument("--threshold", type=float, default=None)
+    ph.add_argument("--model-variant", choices=("full", "lite"), default="full")
+    ph.add_argument("--errors", action="store_true")
+    ph.add_argument("--data", type=Path, default=None)
+    ph.set_defaults(run=run_photos)
     args = parser.parse_args(argv)
-
-    classifier = GestureClassifier.load(args.weights, threshold=args.threshold)
-    result = evaluate(args.data, classifier, ensure_models(variant=args.model_variant).hand)
-    confusion = result["confusion"]
-    print(
-        f"weights: {args.weights or 'shipped default'}  threshold: {classifier.threshold}"
-        f"  hand model: {args.model_variant}"
-    )
-    print("\nper-class accuracy on detected hands (target):")
-    passed = True
-    summary = {}
-    for g in [g for g in GESTURE_CLASSES if g in confusion]:
-        total = sum(confusion[g].values())
-        acc = confusion[g][g] / total
-        target = TARGETS.get(g)
-        ok = target is None or acc >= target
-        passed &= ok
-        summary[str(g)] = {"hands": total, "accuracy": acc}
-        print(f"  {g!s:11} {confusion[g][g]:4d}/{total:<4d} {acc:7.1%}"
-              f"  (>= {target:.0%}) {'ok' if ok else 'MISSED'}")  # fmt: skip
-    print("\nconfusion matrix (rows true, columns predicted):")
-    print("  " + " " * 11 + "".join(f"{c!s:>11}" for c in GESTURE_CLASSES))
-    for g in [g for g in GESTURE_CLASSES if g in confusion]:
-        print("  " + f"{g!s:11}" + "".join(f"{confusion[g][c]:11d}" for c in GESTURE_CLASSES))
-    print("\nimages where MediaPipe found no hand (not counted above):")
-    for g in [g for g in GESTURE_CLASSES if g in result["images"]]:
-        missed = result["no_hand"][(g, False)]
-        print(f"  {g!s:11} {missed:3d} of {result['images'][g]} images")
-    print(f"  (NoHand photos correctly empty: {result['no_hand'][(Gesture.NONE, True)]};"
-          f" detected hands outside every labelled box: {result['unlabelled']})")  # fmt: skip
-    print("\nMediaPipe's expected landmarks for its gesture test hands (validation only):")
-    for name, label, gesture, score in mediapipe_expected(args.data, classifier):
-        print(f"  {name:36} {label!s:11} -> {gesture!s:11} {score:.2f}")
-    print(f"\nsynthetic held-out hands ({args.synthetic}/class, seed {SYNTH_SEED}):")
-    for g, acc in synthetic_held_out(classifier, args.synthetic, SYNTH_SEED).items():
-        print(f"  {g!s:11} {acc:7.1%}")
-    print("\nthreshold sweep (accuracy on detected hands; shipped threshold marked *):")
-    sweep = threshold_sweep(classifier, result["records"], (0.4, 0.5, 0.6, 0.7, 0.8, 0.9))
-    shown = [g for g in GESTURE_CLASSES if g in confusion]
-    print("  threshold " + "".join(f"{g!s:>11}" for g in shown))
-    for t, acc in sweep:
-        mark = "*" if abs(t - classifier.threshold) < 1e-9 else " "
-        print(f"  {t:8.2f}{mark} " + "".join(f"{acc[g]:11.1%}" for g in shown))
-    if args.errors:
-        print("\nmisclassified hands:")
-        for path, expected, got, score in result["errors"]:
-            print(f"  {path}: {expected} -> {got} ({score:.2f})")
-    if args.png is None:
-        suffix = "" if args.model_variant == "full" else f"_{args.model_variant}"
-        args.png = Path(f"docs/img/gesture_confusion{suffix}.png")
-    plot(confusion, args.png, args.model_variant)
-    print(f"\nconfusion matrix plot: {args.png}")
-    if args.json:
-        args.json.write_text(json.dumps(summary, indent=2))
-    print("all targets met" if passed else "TARGETS MISSED")
-    return 0 if passed else 1
+    return args.run(args)
 
 
 if __name__ == "__main__":

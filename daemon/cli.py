@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("run", "models", "record", "classify", "train", "calibrate")
+SUBCOMMANDS = ("run", "models", "record", "classify", "train", "enrol", "calibrate")
 DEFAULT_SUBCOMMAND = "run"
 
 

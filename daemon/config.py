@@ -105,8 +105,19 @@ class PerceptionConfig:
     filter_min_cutoff: float = 1.0  # One Euro filter (Hz), see daemon/perception/filters.py
     filter_beta: float = 5.0
     filter_d_cutoff: float = 1.0
+    # an enrolled operator's gesture weights ($XDG_DATA_HOME/gesture-teleop/operators/
+    # NAME.npz, made by `gesture-daemon enrol NAME`); empty: the shipped weights
+    operator: str = ""
 
     def __post_init__(self) -> None:
+        if self.operator:
+            from gesture_teleop.daemon.perception.classifier import OPERATOR_NAME
+
+            _require(
+                bool(OPERATOR_NAME.match(self.operator)),
+                "perception.operator",
+                "letters, digits, '.', '_' or '-' (max 64), starting with a letter or digit",
+            )
         variants = ("full", "lite")
         _require(self.model_variant in variants, "perception.model_variant", f"one of {variants}")
         _require(self.num_hands in (1, 2), "perception.num_hands", "must be 1 or 2")

@@ -77,10 +77,22 @@ def model_namespace(config: DaemonConfig) -> Namespace:
     )
 
 
+def load_gestures(config: DaemonConfig):
+    """The gesture classifier: the enrolled operator's weights (``perception.operator``)
+    or the shipped ones. A missing or broken operator file is a ConfigError (exit 2,
+    before anything is sent)."""
+    from gesture_teleop.daemon.config import ConfigError
+    from gesture_teleop.daemon.perception.classifier import GestureClassifier, GestureModelError
+
+    p = config.perception
+    try:
+        return GestureClassifier.load(mirrored_image=p.mirror, operator=p.operator or None)
+    except GestureModelError as exc:
+        raise ConfigError("perception.operator", str(exc)) from None
+
+
 def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: bool) -> Perception:
     """Load the classifier and, for image sources, the MediaPipe models (fetched if missing)."""
-    from gesture_teleop.daemon.perception.classifier import GestureClassifier
-
     p = config.perception
     hands = pose = None
     if needs_trackers:
@@ -103,7 +115,7 @@ def build_perception(config: DaemonConfig, *, needs_pose: bool, needs_trackers: 
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))
     return Perception(
-        GestureClassifier.load(mirrored_image=p.mirror),
+        load_gestures(config),
         HandDebouncers(DebounceConfig(p.debounce_enter_frames, p.debounce_exit_frames)),
         filters,
         hands=hands,

@@ -14,8 +14,9 @@ all seeded (the defaults are the shipped recipe):
 - a small in-plane rotation and an x/y scale (aspect) change;
 - a depth gain on samples that have z.
 
-Labels that depend on orientation are re-checked after the rotation with
-:func:`orientation_label_2d` (the same rules as the class definitions).
+Labels that depend on orientation are re-derived from each real row's shape after the
+rotation (rules.py, the same rules as the class definitions); synthetic hands keep the
+label of their 3D pose.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
+from gesture_teleop.training.datasets import LandmarkSet
+from gesture_teleop.training.rules import label_by_rules
 
 _FINGERS = np.array([[5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]])
 _THUMB = np.array([1, 2, 3, 4])
@@ -51,27 +52,6 @@ class AugmentConfig:
             raise ValueError("depth_gain must be 0 < low <= high")
         if self.bend_sd_deg < 0 or self.rotation_deg < 0 or not 0 <= self.aspect < 1:
             raise ValueError("bend_sd_deg, rotation_deg >= 0 and 0 <= aspect < 1")
-
-
-def _angle_from_up(v: np.ndarray) -> np.ndarray:
-    """Image-plane angle (degrees) of vectors (N, 2) from image-up (y points down)."""
-    return np.degrees(np.arctan2(np.abs(v[:, 0]), -v[:, 1]))
-
-
-def orientation_label_2d(points: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """Labels re-checked against the orientation rules of the class definitions, in the
-    image plane: OpenPalm needs wrist->middle tip within 45 deg of up (beyond 65: None),
-    PointingUp the index within 40 deg of up (beyond 60: None); -1 = in the gap, drop."""
-    out = np.asarray(labels, int).copy()
-    for gesture, (a, b), keep, none in (
-        (Gesture.OPEN_PALM, (0, 12), 45.0, 65.0),
-        (Gesture.POINTING_UP, (5, 8), 40.0, 60.0),
-    ):
-        mask = out == CLASS_INDEX[gesture]
-        angle = _angle_from_up(points[:, b, :2] - points[:, a, :2])
-        out[mask & (angle > none)] = CLASS_INDEX[Gesture.NONE]
-        out[mask & (angle > keep) & (angle <= none)] = -1
-    return out
 
 
 def _rotate_2d(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -101,14 +81,11 @@ def _perturb_fingers(p: np.ndarray, rng: np.random.Generator, cfg: AugmentConfig
 def augment(data: LandmarkSet, cfg: AugmentConfig, seed: int) -> LandmarkSet:
     """``cfg.copies`` perturbed copies of every sample (not including the originals)."""
     if cfg.copies == 0 or len(data) == 0:
-        return LandmarkSet(
-            np.zeros((0, 21, 3)), np.zeros(0, bool), np.zeros(0, bool), np.zeros(0, int), ""
-        )
+        return LandmarkSet.empty()
     rng = np.random.default_rng(seed)
-    p = np.tile(data.points, (cfg.copies, 1, 1)).astype(np.float64)
-    right = np.tile(data.right, cfg.copies)
-    has_depth = np.tile(data.has_depth, cfg.copies)
-    labels = np.tile(data.labels, cfg.copies)
+    copies = data.take(np.tile(np.arange(len(data)), cfg.copies))
+    p = copies.points.copy()
+    has_depth = copies.has_depth
     n = len(p)
     p -= p[:, :1]
     size = np.linalg.norm(p[:, :, :2], axis=-1).max(axis=1)
@@ -119,6 +96,9 @@ def augment(data: LandmarkSet, cfg: AugmentConfig, seed: int) -> LandmarkSet:
     sd = rng.uniform(*cfg.jitter, n) * size
     p[:, :, :2] += rng.normal(0.0, 1.0, (n, 21, 2)) * sd[:, None, None]
     p[:, :, 2] *= np.where(has_depth, rng.uniform(*cfg.depth_gain, n), 1.0)[:, None]
-    labels = orientation_label_2d(p, labels)
-    keep = labels >= 0
-    return LandmarkSet(p[keep], right[keep], has_depth[keep], labels[keep], "augmented")
+    # Synthetic hands keep their label (from the 3D pose, well inside the rules' margins
+    # for a tilt of rotation_deg); real rows are relabelled by the image-plane rules.
+    labels = np.where(copies.origin == "synthetic", copies.labels, label_by_rules(p, copies.shapes))
+    copies.points = p
+    copies.origin = np.full(n, "augmented", dtype=object)
+    return copies.relabel(labels)

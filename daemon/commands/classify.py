@@ -11,6 +11,15 @@ Images give one line each (IMAGE mode, no debounce). A video gives one line per 
 ``.jsonl`` landmark trace (recorded hands, no MediaPipe). A file
 that cannot be read gives ``{"path": ..., "error": ...}``; the others are still
 processed and the exit status is 1 at the end.
+
+A ``.csv`` of landmark rows (Kazuhito00's keypoint.csv form, or a header naming
+x0,y0,...,x20,y20; see daemon/perception/keypoint_rows.py) gives one line per data row,
+classified in the 2D mode without debounce:
+
+    {"path": str, "row": int (0-based), "hands": [{"handedness", "gesture", "score"}]}
+
+and a row that cannot be parsed ``{"path", "row", "error"}`` (the other rows are still
+classified; exit status 1 at the end).
 """
 
 from __future__ import annotations
@@ -29,6 +38,11 @@ from gesture_teleop.daemon.perception.debounce import (
     DebounceConfig,
     HandDebouncers,
 )
+from gesture_teleop.daemon.perception.keypoint_rows import (
+    KeypointFileError,
+    read_keypoint_rows,
+    row_handedness,
+)
 from gesture_teleop.daemon.perception.models import (
     ModelError,
     add_model_arguments,
@@ -45,7 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "paths",
         nargs="+",
         metavar="PATH",
-        help="image or video files (or .jsonl landmark traces, classified without MediaPipe)",
+        help="image or video files, .jsonl landmark traces or .csv landmark rows "
+        "(Kazuhito00 keypoint form or a x0,y0,...,x20,y20 header), the last two "
+        "classified without MediaPipe",
     )
     parser.add_argument("--json", action="store_true", help="JSON lines (default: text)")
     parser.add_argument(
@@ -55,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "maps to the operator's hand (default: not mirrored)",
     )
     parser.add_argument("--weights", type=Path, default=None, help="gesture weights (.npz)")
+    parser.add_argument(
+        "--operator", metavar="NAME", default=None, help="an enrolled operator's weights"
+    )
     parser.add_argument(
         "--threshold", type=float, default=None, help="override the weights' score threshold"
     )
@@ -90,7 +109,10 @@ class Classifier:
         self._hand_model: Path | None = None
         self.mirror = bool(args.mirror)
         self.gestures = GestureClassifier.load(
-            args.weights, threshold=args.threshold, mirrored_image=self.mirror
+            args.weights,
+            threshold=args.threshold,
+            mirrored_image=self.mirror,
+            operator=args.operator,
         )
         self.debounce = DebounceConfig(args.enter_frames, args.exit_frames)
         self._image_tracker = None
@@ -162,6 +184,23 @@ class Classifier:
         except SourceError as e:
             raise ValueError(str(e)) from e
 
+    def rows(self, path: Path) -> Iterator[dict]:
+        """Landmark rows (2D mode, no debounce): one line per data row."""
+        try:
+            for row in read_keypoint_rows(path):
+                if row.points is None:
+                    yield {"path": str(path), "row": row.row, "error": row.error}
+                    continue
+                gesture, score = self.gestures.classify_rows(row.points[None])[0]
+                hand = {
+                    "handedness": row_handedness(row.points),
+                    "gesture": str(gesture),
+                    "score": round(float(score), 4),
+                }
+                yield {"path": str(path), "row": row.row, "hands": [hand]}
+        except KeypointFileError as e:
+            raise ValueError(str(e)) from e
+
     def close(self) -> None:
         if self._image_tracker is not None:
             self._image_tracker.close()
@@ -169,6 +208,7 @@ class Classifier:
 
 def _text(line: dict) -> str:
     where = line["path"] + (f" [frame {line['frame']}]" if "frame" in line else "")
+    where += f" [row {line['row']}]" if "row" in line else ""
     if "error" in line:
         return f"{where}: ERROR {line['error']}"
     hands = ", ".join(f"{h['handedness']} {h['gesture']} {h['score']:.2f}" for h in line["hands"])
@@ -198,6 +238,10 @@ def run(args: argparse.Namespace) -> int:
                 elif path.suffix.lower() == ".jsonl":
                     for line in classifier.trace(path):
                         emit(line)
+                elif path.suffix.lower() == ".csv":
+                    for line in classifier.rows(path):
+                        emit(line)
+                        status = 1 if "error" in line else status
                 else:
                     for line in classifier.video(path):
                         emit(line)

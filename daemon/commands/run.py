@@ -32,6 +32,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "pose_model": ("perception", "pose_model"),
     "mirror": ("perception", "mirror"),
     "hand_tracker": ("perception", "hand_tracker"),
+    "operator": ("perception", "operator"),
     "profile": ("policy", "profile"),
     "command_rate": ("loop", "command_rate_hz"),
     "heartbeat_rate": ("loop", "heartbeat_rate_hz"),
@@ -88,6 +89,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("parallel", "single"),
         help="parallel: one landmarker per hand, run concurrently (default); "
         "single: MediaPipe's own two-hand landmarker",
+    )
+    group.add_argument(
+        "--operator",
+        metavar="NAME",
+        help="use the gesture weights enrolled for NAME (`gesture-daemon enrol NAME`)",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
     group.add_argument(

@@ -1,7 +1,10 @@
 """Gesture classifier: HandObservation -> (Gesture, score), pure numpy at run time.
 
-``GestureClassifier.load()`` reads the shipped weights (gesture_mlp.npz next to this
-module, trained by ``gesture-daemon train``, see docs/GESTURES.md). A hand is given a
+``GestureClassifier.load()`` reads the shipped weights (``gesture_ensemble.npz`` next to
+this module; ``gesture_mlp.npz`` is the seed-000 64/16/16 MLP on the same data; both
+trained by ``gesture-daemon train``, see docs/GESTURES.md), an operator's enrolled
+weights (``load(operator=NAME)``, ``$XDG_DATA_HOME/gesture-teleop/operators/NAME.npz``)
+or any weights file. A hand is given a
 gesture only if the MLP's top class is not ``None`` and its softmax probability is at
 least ``threshold``; everything else is ``Gesture.NONE``. Unknown poses are never forced
 into a class, and a broken landmark set (NaN, wrong shape) is ``NONE`` with score 0.
@@ -10,54 +13,86 @@ Handedness: ``HandObservation.handedness`` is the operator's hand. The features 
 the chirality *as seen in the image*, which equals the operator's hand for a normal
 camera view and is swapped for a mirrored (selfie) image; pass ``mirrored_image`` to
 match the tracker's ``mirror`` setting.
+
+2D mode (:meth:`GestureClassifier.classify_rows`): rows of 21 (x, y) without z and
+without handedness (Kazuhito00's keypoint.csv format) are classified with the depth
+block off, averaging the two chirality readings (every class is mirror-symmetric).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.perception.features import (
-    FEATURE_SIZE,
-    FEATURE_VERSION,
+    FEATURE_SIZES,
     hand_features_batch,
     to_pixel_units,
 )
-from gesture_teleop.daemon.perception.mlp import MLP
+from gesture_teleop.daemon.perception.mlp import MLP, Ensemble
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture, HandObservation
 
-DEFAULT_WEIGHTS = Path(__file__).with_name("gesture_mlp.npz")
+DEFAULT_WEIGHTS = Path(__file__).with_name("gesture_ensemble.npz")
+SEED000_WEIGHTS = Path(__file__).with_name("gesture_mlp.npz")
 DEFAULT_THRESHOLD = 0.6
+OPERATOR_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 
 
 class GestureModelError(ValueError):
     """The weights file is missing, malformed or for another feature version."""
 
 
+def operators_dir(environ=None) -> Path:
+    """``$XDG_DATA_HOME/gesture-teleop/operators`` (XDG default ``~/.local/share``)."""
+    environ = os.environ if environ is None else environ
+    base = environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "gesture-teleop" / "operators"
+
+
+def operator_weights(name: str, environ=None) -> Path:
+    """Where an enrolled operator's weights live; a bad name is a GestureModelError."""
+    if not OPERATOR_NAME.match(name or ""):
+        raise GestureModelError(
+            f"bad operator name {name!r}: use letters, digits, '.', '_' or '-' (max 64)"
+        )
+    return operators_dir(environ) / f"{name}.npz"
+
+
 class GestureClassifier:
     def __init__(
         self,
-        model: MLP,
+        model: MLP | Ensemble,
         classes: Sequence[Gesture] = GESTURE_CLASSES,
         *,
         threshold: float = DEFAULT_THRESHOLD,
         mirrored_image: bool = False,
         metadata: dict | None = None,
+        feature_version: int = 1,
     ) -> None:
         if not 0.0 <= threshold <= 1.0:
             raise ValueError(f"threshold must be in [0, 1], got {threshold}")
-        if model.n_in != FEATURE_SIZE or model.n_out != len(classes):
+        if feature_version not in FEATURE_SIZES:
+            raise GestureModelError(
+                f"feature version {feature_version} is not known to this build "
+                f"(known: {sorted(FEATURE_SIZES)}); retrain with `gesture-daemon train`"
+            )
+        model = model if isinstance(model, Ensemble) else Ensemble([model])
+        size = FEATURE_SIZES[feature_version]
+        if model.n_in != size or model.n_out != len(classes):
             raise GestureModelError(
                 f"model shape {model.n_in}->{model.n_out} does not match "
-                f"{FEATURE_SIZE} features -> {len(classes)} classes"
+                f"{size} features (version {feature_version}) -> {len(classes)} classes"
             )
         self.model = model
         self.classes = tuple(Gesture(c) for c in classes)
         self.threshold = threshold
         self.mirrored_image = mirrored_image
         self.metadata = metadata or {}
+        self.feature_version = feature_version
 
     # ------------------------------------------------------------------ persistence
     @classmethod
@@ -67,9 +102,17 @@ class GestureClassifier:
         *,
         threshold: float | None = None,
         mirrored_image: bool = False,
+        operator: str | None = None,
     ) -> GestureClassifier:
-        """Weights from ``path`` (default: the shipped model). ``threshold`` overrides
-        the one stored with the weights."""
+        """Weights from ``path``, else the enrolled ``operator``'s, else the shipped model.
+        ``threshold`` overrides the one stored with the weights."""
+        if path is None and operator:
+            path = operator_weights(operator)
+            if not path.is_file():
+                raise GestureModelError(
+                    f"operator {operator!r} is not enrolled: {path} not found "
+                    f"(run `gesture-daemon enrol {operator}`)"
+                )
         path = Path(path) if path is not None else DEFAULT_WEIGHTS
         try:
             with np.load(path, allow_pickle=False) as data:
@@ -81,33 +124,38 @@ class GestureClassifier:
         try:
             version = int(arrays["feature_version"])
             classes = [Gesture(str(c)) for c in arrays["classes"]]
-            model = MLP.from_arrays(arrays)
+            model = Ensemble.from_arrays(arrays)
             stored_threshold = float(arrays["threshold"])
             metadata = json.loads(str(arrays.get("metadata", "{}")))
         except (KeyError, ValueError) as e:
             raise GestureModelError(f"{path}: not a gesture-teleop weights file ({e})") from e
-        if version != FEATURE_VERSION:
+        if version not in FEATURE_SIZES:
             raise GestureModelError(
-                f"{path}: trained for feature version {version}, this build uses "
-                f"{FEATURE_VERSION}; retrain with `gesture-daemon train`"
+                f"{path}: trained for feature version {version}, this build knows "
+                f"{sorted(FEATURE_SIZES)}; retrain with `gesture-daemon train`"
             )
-        return cls(
-            model,
-            classes,
-            threshold=stored_threshold if threshold is None else threshold,
-            mirrored_image=mirrored_image,
-            metadata=metadata,
-        )
+        try:
+            return cls(
+                model,
+                classes,
+                threshold=stored_threshold if threshold is None else threshold,
+                mirrored_image=mirrored_image,
+                metadata=metadata,
+                feature_version=version,
+            )
+        except GestureModelError as e:
+            raise GestureModelError(f"{path}: {e}") from None
 
     def save(self, path: Path | str) -> None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp.npz")
+        model = self.model.members[0] if len(self.model.members) == 1 else self.model
         np.savez_compressed(
             tmp,
-            **self.model.to_arrays(),
+            **model.to_arrays(),
             classes=np.array([str(c) for c in self.classes]),
-            feature_version=np.array(FEATURE_VERSION),
+            feature_version=np.array(self.feature_version),
             threshold=np.array(self.threshold),
             metadata=np.array(json.dumps(self.metadata, sort_keys=True)),
         )
@@ -127,8 +175,29 @@ class GestureClassifier:
             return np.zeros((0, len(self.classes)))
         points = np.stack([self._points(h, image_size) for h in hands])
         right = np.array([(h.handedness == "Right") != self.mirrored_image for h in hands])
-        features = hand_features_batch(points, right, np.ones(len(hands), bool))
+        return self.probabilities_points(points, right, np.ones(len(hands), bool))
+
+    def probabilities_points(
+        self, points: np.ndarray, right: np.ndarray, has_depth: np.ndarray
+    ) -> np.ndarray:
+        """(N, n_classes) for pixel-proportional landmarks (N, 21, 3) and their image
+        chirality; ``has_depth`` False rows are read in 2D (z ignored)."""
+        features = hand_features_batch(points, right, has_depth, self.feature_version)
         return self.model.predict_proba(features)
+
+    def probabilities_2d(self, xy: np.ndarray) -> np.ndarray:
+        """(N, n_classes) for rows of 21 (x, y) without z and without handedness: the
+        mean of the two chirality readings (every class is mirror-symmetric)."""
+        xy = np.asarray(xy, float).reshape(-1, 21, 2)
+        points = np.concatenate([xy, np.zeros((len(xy), 21, 1))], axis=2)
+        flat = np.zeros(len(xy), bool)
+        as_given = self.probabilities_points(points, ~flat, flat)
+        mirrored = self.probabilities_points(points, flat, flat)
+        return (as_given + mirrored) / 2.0
+
+    def classify_rows(self, xy: np.ndarray) -> list[tuple[Gesture, float]]:
+        """2D mode: (gesture, score) per row of 21 (x, y) (see :meth:`probabilities_2d`)."""
+        return self.decide(self.probabilities_2d(xy)) if len(xy) else []
 
     def decide(self, probabilities: np.ndarray) -> list[tuple[Gesture, float]]:
         """Top class per row, or NONE (with the None-class probability) below threshold."""

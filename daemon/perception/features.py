@@ -11,9 +11,17 @@ image aspect ratio. The feature vector is:
 - rotation-*aware*, not invariant: the image "up" direction is kept, because ThumbUp
   vs ClosedFist (and thumbs-down) and FingerGun vs PointingUp differ by which way the
   thumb and index point. In-plane tilt robustness comes from training augmentation;
-- 2D coordinates (40) + depth (20) + per-finger straightness in 2D (5) and 3D (5) +
-  thumb-tip-to-palm distance (2D, 3D) + a depth flag. The depth block is zeroed when
-  z is unknown (Kazuhito00 CSV rows, 2D-only traces) and the flag tells the MLP so.
+- version 1 (73 values, the seed-000 MLP): 2D coordinates (40) + depth (20) +
+  per-finger straightness in 2D (5) and 3D (5) + thumb-tip-to-palm distance (2D, 3D) +
+  a depth flag. The depth block is zeroed when z is unknown (Kazuhito00 CSV rows,
+  2D-only traces) and the flag tells the MLP so;
+- version 2 (103 values) adds what the class definitions are about, made explicit so
+  that they carry over to hands of other people: thumb tip to each fingertip (2D, 3D)
+  and to the index PIP and MCP (pinch, OK, O), how far each fingertip is from the wrist
+  compared with its base joint (2D, 3D: extended or curled whichever way the finger
+  points, also with the knuckles to the camera), each fingertip's distance to the palm
+  centre, and the unit directions of thumb, index and hand in the image (which way
+  they point decides ThumbUp against thumbs-down, FingerGun against PointingUp).
 """
 
 from __future__ import annotations
@@ -21,12 +29,15 @@ from __future__ import annotations
 import numpy as np
 from gesture_teleop.daemon.perception.types import N_HAND_LANDMARKS
 
-FEATURE_VERSION = 1
+FEATURE_VERSION = 2  # the default for new models; every version below stays loadable
 _CHAINS = np.array(
     [[1, 2, 3, 4], [5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]]
 )
-FEATURE_SIZE = 20 * 2 + 20 + 5 + 5 + 2 + 1
+FEATURE_SIZES = {1: 20 * 2 + 20 + 5 + 5 + 2 + 1, 2: 73 + 8 + 2 + 10 + 4 + 6}
+FEATURE_SIZE = FEATURE_SIZES[FEATURE_VERSION]
 _DEPTH_CLIP = 2.0
+_TIPS = np.array([8, 12, 16, 20])
+_BASES = np.array([5, 9, 13, 17])
 
 
 def aspect_from_world(landmarks: np.ndarray, world: np.ndarray) -> float:
@@ -66,9 +77,47 @@ def _straightness(points: np.ndarray) -> np.ndarray:
     return chord / np.maximum(path, 1e-9)
 
 
-def hand_features_batch(points: np.ndarray, right: np.ndarray, has_depth: np.ndarray) -> np.ndarray:
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+
+
+def _extra_v2(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.ndarray]:
+    """The version-2 blocks (p: normalised, mirrored, wrist at the origin)."""
+    p2 = p[:, :, :2]
+    thumb_tips_2d = np.linalg.norm(p2[:, _TIPS] - p2[:, 4:5], axis=-1)
+    thumb_tips_3d = np.linalg.norm(p[:, _TIPS] - p[:, 4:5], axis=-1) * flag
+    thumb_index = np.linalg.norm(p2[:, [6, 5]] - p2[:, 4:5], axis=-1)
+    reach = np.concatenate([_TIPS, [4]])
+    base = np.concatenate([_BASES, [2]])
+    ext_2d = np.linalg.norm(p2[:, reach], axis=-1) / np.maximum(
+        np.linalg.norm(p2[:, base], axis=-1), 1e-6
+    )
+    ext_3d = np.linalg.norm(p[:, reach], axis=-1) / np.maximum(
+        np.linalg.norm(p[:, base], axis=-1), 1e-6
+    )
+    tips_palm = np.linalg.norm(p2[:, _TIPS] - palm[:, None, :2], axis=-1)
+    directions = np.concatenate(
+        [_unit(p2[:, 4] - p2[:, 2]), _unit(p2[:, 8] - p2[:, 5]), _unit(p2[:, 9])], axis=1
+    )
+    return [
+        thumb_tips_2d,
+        thumb_tips_3d,
+        thumb_index,
+        ext_2d.clip(0.0, 3.0),
+        ext_3d.clip(0.0, 3.0) * flag,
+        tips_palm,
+        directions,
+    ]
+
+
+def hand_features_batch(
+    points: np.ndarray, right: np.ndarray, has_depth: np.ndarray, version: int = FEATURE_VERSION
+) -> np.ndarray:
     """Features for N hands: points (N, 21, 3) pixel-proportional, right (N,) bool
-    (chirality as seen in the image), has_depth (N,) bool. Returns (N, FEATURE_SIZE)."""
+    (chirality as seen in the image), has_depth (N,) bool. Returns
+    (N, FEATURE_SIZES[version])."""
+    if version not in FEATURE_SIZES:
+        raise ValueError(f"unknown feature version {version}")
     p = np.array(points, dtype=np.float64, copy=True)
     if p.ndim != 3 or p.shape[1:] != (N_HAND_LANDMARKS, 3):
         raise ValueError(f"expected (N, 21, 3) landmarks, got {p.shape}")
@@ -86,22 +135,25 @@ def hand_features_batch(points: np.ndarray, right: np.ndarray, has_depth: np.nda
     palm = p[:, [0, 5, 9, 13, 17]].mean(axis=1)
     thumb_palm_2d = np.linalg.norm(p[:, 4, :2] - palm[:, :2], axis=-1)[:, None]
     thumb_palm_3d = np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag
-    return np.concatenate(
-        [
-            p[:, 1:, :2].reshape(len(p), -1),
-            p[:, 1:, 2],
-            _straightness(p[:, :, :2]),
-            _straightness(p) * flag,
-            thumb_palm_2d,
-            thumb_palm_3d,
-            flag,
-        ],
-        axis=1,
-    )
-
-
-def hand_features(points: np.ndarray, *, right: bool, has_depth: bool = True) -> np.ndarray:
-    """Features of one hand (see :func:`hand_features_batch`)."""
-    return hand_features_batch(np.asarray(points)[None], np.array([right]), np.array([has_depth]))[
-        0
+    blocks = [
+        p[:, 1:, :2].reshape(len(p), -1),
+        p[:, 1:, 2],
+        _straightness(p[:, :, :2]),
+        _straightness(p) * flag,
+        thumb_palm_2d,
+        thumb_palm_3d,
+        flag,
     ]
+    if version >= 2:
+        blocks += _extra_v2(p, flag, palm)
+    return np.concatenate(blocks, axis=1)
+
+
+def hand_features(
+    points: np.ndarray, *, right: bool, has_depth: bool = True, version: int = FEATURE_VERSION
+) -> np.ndarray:
+    """Features of one hand (see :func:`hand_features_batch`)."""
+    batch = hand_features_batch(
+        np.asarray(points)[None], np.array([right]), np.array([has_depth]), version
+    )
+    return batch[0]

@@ -1,13 +1,14 @@
-"""A small multilayer perceptron in pure numpy: forward pass, softmax, Adam training.
+"""A small multilayer perceptron in pure numpy (inference and persistence only).
 
-Architecture as in seed 000: three hidden layers of 64, 16 and 16 ReLU units, then a
-linear layer and softmax over the classes. Inputs are standardised with the training
-set's mean and standard deviation, which travel with the weights.
+Architecture as in seed 000: hidden ReLU layers (64, 16, 16 by default), then a linear
+layer and softmax over the classes. Inputs are standardised with the training set's
+mean and standard deviation, which travel with the weights. :class:`Ensemble` averages
+several of them. Training (Adam) lives in gesture_teleop.training.fit.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
@@ -72,74 +73,45 @@ class MLP:
 
 
 @dataclass(slots=True)
-class TrainConfig:
-    epochs: int = 60
-    batch_size: int = 256
-    learning_rate: float = 2e-3
-    weight_decay: float = 1e-4
-    label_smoothing: float = 0.05
-    seed: int = 0
-    log: list[str] = field(default_factory=list)
+class Ensemble:
+    """Several MLPs on the same features; the probabilities are averaged."""
+
+    members: list[MLP]
 
     def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 1:
-            raise ValueError("epochs and batch_size must be >= 1")
-        if not 0 < self.learning_rate < 1:
-            raise ValueError("learning_rate must be in (0, 1)")
-        if not 0 <= self.label_smoothing < 1:
-            raise ValueError("label_smoothing must be in [0, 1)")
+        if not self.members:
+            raise ValueError("an ensemble needs at least one member")
+        shapes = {(m.n_in, m.n_out) for m in self.members}
+        if len(shapes) != 1:
+            raise ValueError(f"ensemble members disagree on their shapes: {sorted(shapes)}")
 
+    @property
+    def n_in(self) -> int:
+        return self.members[0].n_in
 
-def train(
-    x: np.ndarray,
-    y: np.ndarray,
-    n_classes: int,
-    config: TrainConfig | None = None,
-    sample_weight: np.ndarray | None = None,
-) -> MLP:
-    """Minibatch Adam on (optionally weighted) cross entropy. Deterministic for a seed."""
-    cfg = config or TrainConfig()
-    x = np.asarray(x, np.float64)
-    y = np.asarray(y, int)
-    weight = np.ones(len(y)) if sample_weight is None else np.asarray(sample_weight, np.float64)
-    model = MLP.init(x.shape[1], n_classes, cfg.seed)
-    model.mean = x.mean(axis=0)
-    model.std = np.maximum(x.std(axis=0), 1e-6)
-    xs = (x - model.mean) / model.std
-    target = np.full((len(y), n_classes), cfg.label_smoothing / n_classes)
-    target[np.arange(len(y)), y] += 1.0 - cfg.label_smoothing
-    params = [*model.weights, *model.biases]
-    m = [np.zeros_like(p) for p in params]
-    v = [np.zeros_like(p) for p in params]
-    rng = np.random.default_rng(cfg.seed + 1)
-    b1, b2, eps, step = 0.9, 0.999, 1e-8, 0
-    n_layers = len(model.weights)
-    for epoch in range(cfg.epochs):
-        order = rng.permutation(len(y))
-        lr = cfg.learning_rate * 0.5 * (1 + np.cos(np.pi * epoch / cfg.epochs))  # cosine decay
-        total = 0.0
-        for start in range(0, len(y), cfg.batch_size):
-            idx = order[start : start + cfg.batch_size]
-            acts = [xs[idx]]
-            for w, b in zip(model.weights[:-1], model.biases[:-1], strict=True):
-                acts.append(np.maximum(acts[-1] @ w + b, 0.0))
-            prob = softmax(acts[-1] @ model.weights[-1] + model.biases[-1])
-            wb = weight[idx] / weight[idx].sum()
-            total += float(-(wb[:, None] * target[idx] * np.log(prob + 1e-12)).sum())
-            grad = (prob - target[idx]) * wb[:, None]
-            grads_w, grads_b = [None] * n_layers, [None] * n_layers
-            for layer in range(n_layers - 1, -1, -1):
-                grads_w[layer] = acts[layer].T @ grad + cfg.weight_decay * model.weights[layer]
-                grads_b[layer] = grad.sum(axis=0)
-                if layer:
-                    grad = (grad @ model.weights[layer].T) * (acts[layer] > 0)
-            step += 1
-            for i, g in enumerate([*grads_w, *grads_b]):
-                m[i] = b1 * m[i] + (1 - b1) * g
-                v[i] = b2 * v[i] + (1 - b2) * g * g
-                update = lr * (m[i] / (1 - b1**step)) / (np.sqrt(v[i] / (1 - b2**step)) + eps)
-                params[i] -= update
-        if epoch % 10 == 0 or epoch == cfg.epochs - 1:
-            mean_loss = total / max(1, -(-len(y) // cfg.batch_size))
-            cfg.log.append(f"epoch {epoch + 1}/{cfg.epochs} loss {mean_loss:.4f}")
-    return model
+    @property
+    def n_out(self) -> int:
+        return self.members[0].n_out
+
+    def predict_proba(self, x: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(x)
+        return sum(m.predict_proba(x) for m in self.members) / len(self.members)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {"n_members": np.array(len(self.members))}
+        for k, member in enumerate(self.members):
+            out |= {f"m{k}_{name}": v for name, v in member.to_arrays().items()}
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays) -> Ensemble:
+        """An ensemble file (``n_members``, ``m<k>_*`` keys) or a single-MLP file."""
+        if "n_members" not in arrays:
+            return cls([MLP.from_arrays(arrays)])
+        n = int(arrays["n_members"])
+        members = []
+        for k in range(n):
+            prefix = f"m{k}_"
+            own = {key[len(prefix) :]: arrays[key] for key in arrays if key.startswith(prefix)}
+            members.append(MLP.from_arrays(own))
+        return cls(members)

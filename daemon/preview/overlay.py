@@ -24,6 +24,7 @@ HAND_CONNECTIONS = (
 POSE_ARMS = ((11, 13), (13, 15), (12, 14), (14, 16), (11, 12))
 COLORS = {"Left": (255, 160, 0), "Right": (0, 200, 255)}  # BGR
 WHITE, GREEN, RED, GREY = (255, 255, 255), (60, 220, 60), (60, 60, 255), (90, 90, 90)
+YELLOW = (60, 220, 240)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -172,3 +173,25 @@ def draw_overlay(
         _text(img, line, (8, y), (200, 255, 200))
         y += 18
     return img
+
+
+def draw_guide(img: np.ndarray, guide: dict) -> np.ndarray:
+    """Enrolment (`gesture-daemon enrol`): the prompt, a countdown or a progress bar.
+
+    ``guide`` is ``Progress.as_dict``: step, steps, phase, prompt, remaining_s, progress."""
+    out = img.copy()
+    width = out.shape[1]
+    cv2.rectangle(out, (0, 0), (width, 58), (0, 0, 0), -1)
+    phase = guide.get("phase", "")
+    head = f"step {guide.get('step', 0)}/{guide.get('steps', 0)}: {guide.get('prompt', '')}"
+    _text(out, head[:90], (8, 20), WHITE, 0.5)
+    if phase == "countdown":
+        _text(out, f"get ready... {guide.get('remaining_s', 0):.0f}", (8, 46), YELLOW, 0.7)
+    elif phase == "record":
+        bar = int((width - 16) * float(guide.get("progress", 0.0)))
+        cv2.rectangle(out, (8, 36), (width - 8, 50), GREY, 1)
+        cv2.rectangle(out, (8, 36), (8 + bar, 50), GREEN, -1)
+        _text(out, f"hold it  ({guide.get('rows', 0)} hands)", (width - 190, 30), GREEN, 0.45)
+    elif phase == "done":
+        _text(out, "recorded, training...", (8, 46), GREEN, 0.6)
+    return out

@@ -22,7 +22,13 @@ from typing import Any
 
 import cv2
 from gesture_teleop.daemon.config import PreviewConfig
-from gesture_teleop.daemon.preview.overlay import MenuButton, command_lines, draw_overlay
+from gesture_teleop.daemon.preview.overlay import (
+    MenuButton,
+    command_lines,
+    draw_guide,
+    draw_hands,
+    draw_overlay,
+)
 
 log = logging.getLogger(__name__)
 BOUNDARY = "gesture-teleop-frame"
@@ -132,6 +138,32 @@ class PreviewServer:
         with self._cond:
             self._jpeg = jpeg.tobytes()
             self._status = status_json
+            self.frames_rendered += 1
+            self._cond.notify_all()
+
+    # -- enrolment (gesture-daemon enrol; no loop, no commands) ----------------------------
+
+    def show_guide(self, image: Any, observation: Any, guide: dict) -> None:
+        """Draw the camera image with the hands and the enrolment prompt (countdown,
+        progress) on the caller's thread, if someone watches; ``/status.json`` then
+        carries ``"enrol": guide`` and the hands."""
+        if not self.watched or image is None:
+            return
+        drawn = image.copy()
+        draw_hands(drawn, observation)
+        drawn = draw_guide(drawn, guide)
+        ok, jpeg = cv2.imencode(".jpg", drawn, [cv2.IMWRITE_JPEG_QUALITY, self.config.jpeg_quality])
+        if not ok:
+            return
+        hands = [
+            {"handedness": h.handedness, "gesture": str(h.gesture),
+             "score": round(float(h.gesture_score), 3), "raw_gesture": str(h.raw_gesture)}
+            for h in observation.hands
+        ]  # fmt: skip
+        with self._cond:
+            self._jpeg = jpeg.tobytes()
+            self._status = {"frames": self.frames_rendered + 1, "enrol": dict(guide),
+                            "hands": hands, "camera_ok": True}  # fmt: skip
             self.frames_rendered += 1
             self._cond.notify_all()
 

@@ -34,6 +34,9 @@ DEFAULT_LABELS = (
     "Mixed_TwoHands(ClosedFist+OpenPalm)",
 )
 DEFAULT_FOLDER = "images/subhih_handsdataset/"
+# Thumb-up hands shown upside down (MediaPipe's "none" test photos): a reel turns them by
+# 180 degrees to show a real ThumbUp, some with the knuckles to the camera.
+THUMB_DOWN = ("images/mediapipe_model_maker_gesture_testdata/none/", "Other(ThumbDown)")
 
 
 class ReelDataError(RuntimeError):
@@ -122,7 +125,8 @@ def default_annotation_paths(data_dir: Path) -> list[str]:
         return sorted(
             row["local_path"]
             for row in rows
-            if row["local_path"].startswith(DEFAULT_FOLDER) and row["my_label"] in DEFAULT_LABELS
+            if (row["local_path"].startswith(DEFAULT_FOLDER) and row["my_label"] in DEFAULT_LABELS)
+            or (row["local_path"].startswith(THUMB_DOWN[0]) and row["my_label"] == THUMB_DOWN[1])
         )
 
 

@@ -5,18 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.training import datasets
-from gesture_teleop.training.augment import (
-    AugmentConfig,
-    augment,
-    orientation_label_2d,
-)
+from gesture_teleop.training import datasets, synth
+from gesture_teleop.training.augment import AugmentConfig, augment
+from gesture_teleop.training.rules import label_by_rules
 
 IDX = datasets.CLASS_INDEX
 
 
 def _hands(n: int = 120, seed: int = 4) -> datasets.LandmarkSet:
-    return datasets.synthesize(n // 6, seed=seed)
+    return synth.synthesize(n // 6, seed=seed)
 
 
 def _rotated(points: np.ndarray, degrees: float) -> np.ndarray:
@@ -32,7 +29,7 @@ def _one(archetype: str, label: Gesture) -> np.ndarray:
     """An upright synthetic hand of ``archetype`` that the geometric rules call ``label``."""
     rng = np.random.default_rng(0)
     while True:
-        points, got = datasets.synthesize_one(rng, archetype)
+        points, got = synth.synthesize_one(rng, archetype)
         if got is label:
             return points
 
@@ -45,16 +42,20 @@ def _one(archetype: str, label: Gesture) -> np.ndarray:
         ("point", Gesture.POINTING_UP, 180, Gesture.NONE),  # pointing down
         ("open", Gesture.OPEN_PALM, 100, Gesture.NONE),  # palm not upright
         ("fist", Gesture.CLOSED_FIST, 120, Gesture.CLOSED_FIST),  # any orientation
+        ("thumb", Gesture.THUMB_UP, 0, Gesture.THUMB_UP),
+        ("thumb", Gesture.THUMB_UP, 180, Gesture.NONE),  # thumbs-down
+        ("thumb", Gesture.THUMB_UP, 90, Gesture.NONE),  # thumb sideways
     ],
 )
 def test_orientation_rules(archetype, label, degrees, expected) -> None:
     hand = _one(archetype, label)
     up = _rotated(hand, degrees)
     # the rule measures from image-up, so first undo the hand's own small tilt
-    v = hand[8 if archetype == "point" else 12, :2] - hand[5 if archetype == "point" else 0, :2]
+    tip, base = {"point": (8, 5), "thumb": (4, 2)}.get(archetype, (12, 0))
+    v = hand[tip, :2] - hand[base, :2]
     tilt = np.degrees(np.arctan2(v[0], -v[1]))
     points = _rotated(up, -tilt)[None]
-    got = orientation_label_2d(points, np.array([IDX[label]]))
+    got = label_by_rules(points, np.array([IDX[label]]))
     assert got[0] == IDX[expected]
 
 
@@ -62,9 +63,7 @@ def test_orientation_gap_is_dropped() -> None:
     hand = _one("point", Gesture.POINTING_UP)
     v = hand[8, :2] - hand[5, :2]
     tilt = np.degrees(np.arctan2(v[0], -v[1]))
-    got = orientation_label_2d(
-        _rotated(hand, 50 - tilt)[None], np.array([IDX[Gesture.POINTING_UP]])
-    )
+    got = label_by_rules(_rotated(hand, 50 - tilt)[None], np.array([IDX[Gesture.POINTING_UP]]))
     assert got[0] == -1  # between 40 and 60 degrees: neither PointingUp nor None
 
 
@@ -77,10 +76,14 @@ def test_augment_is_seeded_and_keeps_what_it_should() -> None:
     assert 0.9 * 2 * len(data) <= len(a) <= 2 * len(data)  # only gap rotations are dropped
     assert np.all(np.isfinite(a.points))
     assert np.abs(a.points[:, 0, :2]).max() < 0.2 * np.abs(a.points[:, :, :2]).max()  # ~wrist 0
-    # labels that do not depend on orientation survive unchanged
-    for g in (Gesture.CLOSED_FIST, Gesture.THUMB_UP, Gesture.FINGER_GUN):
-        assert (a.labels == IDX[g]).sum() == 2 * (data.labels == IDX[g]).sum()
+    # ClosedFist does not depend on orientation: every copy keeps its label
+    fist = IDX[Gesture.CLOSED_FIST]
+    assert (a.labels == fist).sum() == 2 * (data.labels == fist).sum()
     assert (a.labels == IDX[Gesture.NONE]).sum() >= 2 * (data.labels == IDX[Gesture.NONE]).sum()
+    assert set(a.origin) == {"augmented"}
+    real = datasets.LandmarkSet(data.points, data.right, data.has_depth, data.labels)
+    turned = augment(real, cfg, seed=1)  # real rows: labels follow the image-plane rules
+    np.testing.assert_array_equal(turned.labels, label_by_rules(turned.points, turned.shapes))
 
 
 def test_depth_gain_only_touches_real_depth() -> None:

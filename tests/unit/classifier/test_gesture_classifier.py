@@ -13,7 +13,7 @@ from gesture_teleop.daemon.perception.classifier import (
     GestureModelError,
 )
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation
-from gesture_teleop.training import datasets
+from gesture_teleop.training import synth
 
 MP_CSV = "landmarks/mediapipe_tasks_testdata_gesture_landmarks.csv"
 
@@ -68,7 +68,7 @@ def test_unknown_shapes_are_not_forced(classifier) -> None:
     names = ["victory", "rock", "call", "o_shape", "three", "ok"]
     got = []
     for i in range(60):
-        points, _ = datasets.synthesize_one(rng, names[i % len(names)])
+        points, _ = synth.synthesize_one(rng, names[i % len(names)])
         hand = HandObservation("Right", points / np.array([640.0, 480.0, 640.0]))
         got.append(classifier.classify(hand, (640, 480))[0])
     assert sum(g is Gesture.NONE for g in got) >= 48, got

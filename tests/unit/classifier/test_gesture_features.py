@@ -6,17 +6,18 @@ import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.features import (
     FEATURE_SIZE,
+    FEATURE_SIZES,
     hand_features,
     hand_features_batch,
 )
-from gesture_teleop.training import datasets
 from gesture_teleop.training import handmodel as hm
+from gesture_teleop.training import synth
 
 
 def _hand(archetype: str, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     while True:
-        points, label = datasets.synthesize_one(rng, archetype)
+        points, label = synth.synthesize_one(rng, archetype)
         if label is not None:
             return points
 
@@ -86,13 +87,30 @@ def test_thumb_separates_thumb_up_from_fist() -> None:
     assert thumb.mean() > 3 * others.mean()
 
 
-def test_depth_block_zeroed_without_depth() -> None:
+@pytest.mark.parametrize("version", [1, 2])
+def test_depth_block_zeroed_without_depth(version) -> None:
     points = _hand("open", 5)
-    with_z = hand_features(points, right=True, has_depth=True)
-    without = hand_features(points, right=True, has_depth=False)
-    assert without[-1] == 0.0 and with_z[-1] == 1.0
+    with_z = hand_features(points, right=True, has_depth=True, version=version)
+    without = hand_features(points, right=True, has_depth=False, version=version)
+    assert len(with_z) == FEATURE_SIZES[version]
+    assert without[72] == 0.0 and with_z[72] == 1.0  # the depth flag
     np.testing.assert_array_equal(without[40:60], 0.0)
     np.testing.assert_allclose(with_z[:40], without[:40])
+    if version == 2:  # thumb-to-tips and tip reach in 3D are zeroed, the 2D ones are kept
+        depth_only = np.r_[77:81, 88:93]
+        np.testing.assert_array_equal(without[depth_only], 0.0)
+        assert np.abs(with_z[depth_only]).min() > 0.0
+        kept = np.setdiff1d(np.arange(73, 103), depth_only)
+        np.testing.assert_allclose(with_z[kept], without[kept])
+
+
+def test_version_2_names_the_class_geometry() -> None:
+    """A ring of thumb and index (OK) has its thumb tip on the index tip; an open palm
+    does not, and in the image its index points up."""
+    ok, palm = _hand("ok", 7), _hand("open", 7)
+    f_ok, f_palm = hand_features(ok, right=True), hand_features(palm, right=True)
+    assert f_ok[73] < 0.5 * f_palm[73]  # thumb tip to index tip, 2D
+    assert f_palm[100] < -0.7  # index direction, y component (image y points down)
 
 
 def test_bad_input_is_rejected() -> None:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.features import hand_features_batch
-from gesture_teleop.daemon.perception.mlp import HIDDEN, MLP, TrainConfig, softmax, train
-from gesture_teleop.training import datasets
+from gesture_teleop.daemon.perception.mlp import HIDDEN, MLP, Ensemble, softmax
+from gesture_teleop.training import synth
+from gesture_teleop.training.fit import TrainConfig, train
 
 
 def _reference_forward(model: MLP, x: np.ndarray) -> np.ndarray:
@@ -49,10 +50,33 @@ def test_arrays_round_trip() -> None:
     np.testing.assert_array_equal(model.predict_proba(x), again.predict_proba(x))
 
 
+def test_ensemble_averages_its_members_and_round_trips() -> None:
+    members = [MLP.init(5, 3, seed=k) for k in range(3)]
+    ensemble = Ensemble(members)
+    x = np.random.default_rng(4).normal(size=(6, 5))
+    mean = sum(m.predict_proba(x) for m in members) / 3
+    np.testing.assert_allclose(ensemble.predict_proba(x), mean, atol=1e-15)
+    again = Ensemble.from_arrays(ensemble.to_arrays())
+    np.testing.assert_array_equal(again.predict_proba(x), ensemble.predict_proba(x))
+    single = Ensemble.from_arrays(members[0].to_arrays())  # an old single-MLP file
+    np.testing.assert_array_equal(single.predict_proba(x), members[0].predict_proba(x))
+    with pytest.raises(ValueError):
+        Ensemble([MLP.init(5, 3), MLP.init(4, 3)])
+
+
+def test_fine_tuning_starts_from_the_given_weights() -> None:
+    x, y = _gestures_only(60, seed=13)
+    base = train(x, y, 5, TrainConfig(epochs=5, seed=1))
+    zero = train(x, y, 5, TrainConfig(epochs=1, seed=1, learning_rate=1e-9), init=base)
+    for wa, wb in zip(base.weights, zero.weights, strict=True):
+        np.testing.assert_allclose(wa, wb, atol=1e-5)  # a vanishing step keeps the weights
+    np.testing.assert_array_equal(zero.mean, base.mean)  # and the input standardisation
+
+
 def _gestures_only(n: int, seed: int):
     """Synthetic hands of the five gesture classes (the None class overlaps them by
     design, so it is left out of this separability check)."""
-    data = datasets.synthesize(n, seed=seed)
+    data = synth.synthesize(n, seed=seed)
     keep = data.labels != 5
     x = hand_features_batch(data.points[keep], data.right[keep], data.has_depth[keep])
     return x, data.labels[keep]

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.training import datasets
 from gesture_teleop.training import handmodel as hm
+from gesture_teleop.training import synth
 
 # Landmarks and pixels of 24 random poses on sampled skeletons (plus the default pose), as
 # the model gave them before the synthesis and tracegen hand models were merged.
@@ -78,18 +78,18 @@ def test_labels_follow_geometry() -> None:
     up = np.zeros((21, 3))
     up[5], up[8] = [0, 0, 0], [0, -80, 0]  # index pointing up
     up[2], up[4] = [0, 0, 0], [60, 0, 0]  # thumb sideways
-    assert datasets.label_pose("point", up) is Gesture.POINTING_UP
-    assert datasets.label_pose("thumb", up) is Gesture.NONE  # thumb not up
+    assert synth.label_pose("point", up) is Gesture.POINTING_UP
+    assert synth.label_pose("thumb", up) is Gesture.NONE  # thumb not up
     gun = up.copy()
     gun[8], gun[4] = [-80, 0, 0], [0, -60, 0]  # index sideways, thumb up
-    assert datasets.label_pose("gun", gun) is Gesture.FINGER_GUN
-    assert datasets.label_pose("thumb", gun) is Gesture.THUMB_UP
+    assert synth.label_pose("gun", gun) is Gesture.FINGER_GUN
+    assert synth.label_pose("thumb", gun) is Gesture.THUMB_UP
     down = gun * np.array([1, -1, 1])
-    assert datasets.label_pose("thumb", down) is Gesture.NONE  # thumbs-down
+    assert synth.label_pose("thumb", down) is Gesture.NONE  # thumbs-down
 
 
 def test_synthesize_is_balanced_and_seeded() -> None:
-    a = datasets.synthesize(30, seed=3)
-    b = datasets.synthesize(30, seed=3)
+    a = synth.synthesize(30, seed=3)
+    b = synth.synthesize(30, seed=3)
     assert np.bincount(a.labels).tolist() == [30] * 6
     np.testing.assert_array_equal(a.points, b.points)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from gesture_teleop.daemon.cli import main
 from gesture_teleop.daemon.perception.classifier import GestureClassifier
-from gesture_teleop.training import datasets
+from gesture_teleop.training import synth
 
 KAZUHITO = "csv/kazuhito00/keypoint.csv"
 
@@ -26,7 +26,7 @@ def _trace(tmp_path: Path) -> Path:
     rng = np.random.default_rng(0)
     lines = []
     while len(lines) < 30:
-        px, label = datasets.synthesize_one(rng, "thumb")
+        px, label = synth.synthesize_one(rng, "thumb")
         if str(label) != "ThumbUp":
             continue
         lm = px / np.array([640.0, 480.0, 640.0])

@@ -1,0 +1,111 @@
+"""The training corpus: people, labels by the orientation rules, honest re-posing, and the
+leave-one-person-out split (a person's derived rows leave with them)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gesture_teleop.daemon.perception.types import Gesture
+from gesture_teleop.training import lopo, sources
+from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
+from gesture_teleop.training.repose import random_rolls, turn_points, turned
+from gesture_teleop.training.rules import DROP, directions, label_by_rules
+
+G = Gesture
+IDX = CLASS_INDEX
+
+
+@pytest.fixture(scope="module")
+def corpus(shared_data: Path) -> LandmarkSet:
+    return sources.corpus(shared_data)
+
+
+def test_every_person_of_every_source(corpus: LandmarkSet) -> None:
+    persons = set(lopo.test_persons(corpus))
+    community = {
+        "0Aditya-Singhal0/mediapipe-hand-gesture-recognition",
+        "0xSamantha/hand-gesture-recognition", "AdiosSora/FOCUS",
+        "Dikshant-Thakur/hand_gesture", "Dwight-Schrutee/Hand-gesture-recognition",
+        "SHN2004/hand-gesture-recognition-mediapipe",
+        "abhiramvad/hand-gesture-recognition-mediapipe",
+        "kinivi/hand-gesture-recognition-mediapipe",
+        "ocar1053/hand-gesture-recognition-mediapipe",
+    }  # fmt: skip
+    assert community | {"Kazuhito00", "subhih", "mediapipe-gestures"} <= persons
+    digits = {p for p in persons if p.startswith("sign-digits:")}
+    assert len(digits) >= 4
+    # a photo's hands belong to exactly one person; full and lite landmarks of each photo
+    photos = corpus.take(np.isin(corpus.variant, ("full", "lite")))
+    assert set(photos.variant) == {"full", "lite"}
+    assert all(p for p in photos.person)
+
+
+def test_labels_follow_the_orientation_rules(corpus: LandmarkSet) -> None:
+    derived = corpus.take(np.isin(corpus.origin, ("real", "turned")))
+    np.testing.assert_array_equal(derived.labels, label_by_rules(derived.points, derived.shapes))
+    assert not np.any(derived.labels == DROP)
+    # Kazuhito00's "Pointer" hands pointing sideways or down are None, tagged as such
+    kaz = corpus.take((corpus.person == "Kazuhito00") & (corpus.shapes == IDX[G.POINTING_UP]))
+    tags = Counter(kaz.tag[kaz.labels == IDX[G.NONE]])
+    assert tags["pointing sideways"] > 100 and tags["pointing down"] > 100
+
+
+def test_turned_thumbs_and_guns(corpus: LandmarkSet) -> None:
+    down = corpus.take((corpus.tag == "thumbs-down") & (corpus.origin == "turned"))
+    assert len(down) > 500 and set(down.labels) == {IDX[G.NONE]}
+    assert np.all(directions(down.points)["thumb"] > 120)  # the thumb points down
+    assert len(set(down.person)) >= 4  # every ThumbUp person's rows
+    gun = corpus.take(corpus.tag == "FingerGun (turned L)")
+    assert len(gun) > 20 and set(gun.labels) == {IDX[G.FINGER_GUN]}
+    d = directions(gun.points)
+    assert np.all(d["thumb"] <= 45) and np.all((d["index"] >= 50) & (d["index"] <= 130))
+    as_recorded = corpus.take((corpus.tag == "L-shape") & (corpus.origin == "real"))
+    assert set(as_recorded.labels) == {IDX[G.NONE]}  # index up, thumb out: not PointingUp
+
+
+def test_turning_is_a_camera_roll() -> None:
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(4, 21, 3))
+    q = turn_points(p, 90.0)
+    np.testing.assert_allclose(q[:, :, 2], p[:, :, 2])  # depth untouched
+    np.testing.assert_allclose(q[:, 0], p[:, 0])  # about the wrist
+    v, w = p[:, 8, :2] - p[:, 0, :2], q[:, 8, :2] - q[:, 0, :2]
+    # counter-clockwise on screen (y down): image "right" turns into image "up"
+    np.testing.assert_allclose(w, np.stack([v[:, 1], -v[:, 0]], axis=1), atol=1e-12)
+    np.testing.assert_allclose(turn_points(q, -90.0), p, atol=1e-12)
+
+
+def test_a_gesture_shape_turned_back_up_is_the_gesture_again(corpus: LandmarkSet) -> None:
+    down = np.flatnonzero((corpus.tag == "thumbs-down") & (corpus.origin == "turned"))
+    thumbs = corpus.take(down[:50])
+    back = turned(thumbs, 180.0)
+    assert Counter(back.labels)[IDX[G.THUMB_UP]] == len(back) > 40
+
+
+def test_rolls_relabel_from_the_shape(corpus: LandmarkSet) -> None:
+    palms = corpus.take((corpus.labels == IDX[G.OPEN_PALM]) & (corpus.variant == "full"))
+    rolled = random_rolls(palms, 2, seed=1)
+    assert set(rolled.origin) == {"rolled"} and set(rolled.person) <= set(palms.person)
+    angle = directions(rolled.points)["hand"]
+    np.testing.assert_array_equal(rolled.labels == IDX[G.OPEN_PALM], angle <= 45)
+    assert 0.2 < np.mean(rolled.labels == IDX[G.NONE]) < 0.8
+
+
+def test_lopo_fold_leaves_out_every_row_of_the_person(corpus: LandmarkSet) -> None:
+    from gesture_teleop.training.train import TrainingOptions
+
+    small = corpus.take(np.isin(corpus.person, ["kinivi/hand-gesture-recognition-mediapipe",
+                                                "subhih"]))  # fmt: skip
+    pool = lopo.Pool.build(small, TrainingOptions(model="seed000", synthetic_per_class=10))
+    data, x = pool.without(["subhih"])
+    assert len(data) == len(x)
+    assert "subhih" not in set(data.person)
+    assert {"rolled", "augmented", "synthetic"} <= set(data.origin)  # the rest stays
+    rows_2d, rows_3d = lopo.test_rows(small, "subhih", "lite")
+    assert len(rows_2d) == 0 and set(rows_3d.variant) == {"lite"}
+    assert set(rows_3d.person) == {"subhih"} and set(rows_3d.origin) <= {"real", "turned"}
+    rows_2d, _ = lopo.test_rows(small, "kinivi/hand-gesture-recognition-mediapipe", "full")
+    assert np.all(rows_2d.right)  # each recorded row once (the 2D mode reads both sides)
