@@ -94,6 +94,47 @@ def report(p: dict[str, np.ndarray], out=sys.stdout) -> dict:
     return summary
 
 
+def plot(p: dict[str, np.ndarray], variant: str, path: Path, title: str) -> None:
+    """The LOPO confusion matrix of one table as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = p["variant"] == variant
+    n = len(GESTURE_CLASSES)
+    matrix = np.zeros((n, n))
+    np.add.at(matrix, (p["label"][m], p["predicted"][m]), 1)
+    rows = [k for k in range(n) if matrix[k].sum()]
+    share = matrix[rows] / matrix[rows].sum(axis=1, keepdims=True)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
+    for i, k in enumerate(rows):
+        for j in range(n):
+            if matrix[k, j]:
+                color = "white" if share[i, j] > 0.5 else "black"
+                ax.text(j, i, f"{int(matrix[k, j])}", ha="center", va="center", color=color)
+    names = [str(g) for g in GESTURE_CLASSES]
+    ax.set_xticks(range(n), names, rotation=25, ha="right")
+    ax.set_yticks(range(len(rows)), [names[k] for k in rows])
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plots(p: dict[str, np.ndarray], model: str, folder: Path) -> None:
+    from gesture_teleop.training import lopo
+
+    for variant in lopo.VARIANTS:
+        path = folder / f"gesture_lopo_{model}_{variant}.png"
+        plot(p, variant, path, f"leave-one-person-out, {model}, {variant} landmarks")
+        print(f"confusion plot: {path}")
+
+
 def run_lopo(args: argparse.Namespace) -> int:
     from gesture_teleop.training import lopo, sources
     from gesture_teleop.training.train import TrainingOptions
@@ -121,16 +162,21 @@ def run_lopo(args: argparse.Namespace) -> int:
     print(f"{summary['seconds']:.0f} s")
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
+    if args.png_dir:
+        plots(predictions, args.model, args.png_dir)
     return 0 if summary["passed"] else 1
 
 
 def run_report(args: argparse.Namespace) -> int:
     with np.load(args.predictions, allow_pickle=False) as data:
         p = {k: data[k] for k in data.files}
-    print(f"model {p.pop('model', '?')}")
+    model = str(p.pop("model", "model"))
+    print(f"model {model}")
     summary = report(p)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
+    if args.png_dir:
+        plots(p, model, args.png_dir)
     return 0 if summary["passed"] else 1
 
 
@@ -185,10 +231,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--save", type=Path, help="write the predictions (.npz) for `report`")
     p.add_argument("--json", type=Path, help="write the tables as JSON")
     p.add_argument("--data", type=Path, default=None, help="shared data folder")
+    p.add_argument("--png-dir", type=Path, help="write the confusion plots there (docs/img)")
     p.set_defaults(run=run_lopo)
     r = sub.add_parser("report", help="print the tables of saved LOPO predictions")
     r.add_argument("predictions", type=Path)
     r.add_argument("--json", type=Path)
+    r.add_argument("--png-dir", type=Path, help="write the confusion plots there (docs/img)")
     r.set_defaults(run=run_report)
     ph = sub.add_parser("photos", help="in-distribution check of a weights file on the photos")
     ph.add_argument("--weights", type=Path, default=None)

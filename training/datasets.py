@@ -31,7 +31,7 @@ from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 
 CLASS_INDEX = {g: i for i, g in enumerate(GESTURE_CLASSES)}
 KAZUHITO_LABELS = {0: Gesture.OPEN_PALM, 1: Gesture.CLOSED_FIST, 2: Gesture.POINTING_UP}
-ROW_FIELDS = ("person", "tag", "variant", "origin")
+ROW_FIELDS = ("person", "tag", "variant", "origin", "key")
 
 
 def _strings(value, n: int, default: str) -> np.ndarray:
@@ -58,6 +58,8 @@ class LandmarkSet:
     origin: np.ndarray | str | None = None  # (N,) "real" | "turned" | "rolled" | ...
     shapes: np.ndarray | None = None  # (N,) the intended shape (class index) before the
     # orientation rules: a thumb-up hand turned upside down is labelled None, shape ThumbUp
+    key: np.ndarray | str | None = None  # (N,) the recorded item (a CSV row, a photo) the
+    # row comes from: its mirrored, turned and augmented copies share it
 
     def __post_init__(self) -> None:
         n = len(self.labels)
@@ -72,6 +74,7 @@ class LandmarkSet:
         self.tag = _strings(self.tag, n, "")
         self.variant = _strings(self.variant, n, "")
         self.origin = _strings(self.origin, n, "real")
+        self.key = _strings(self.key, n, "")
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -89,6 +92,7 @@ class LandmarkSet:
             self.variant[index],
             self.origin[index],
             self.shapes[index],
+            self.key[index],
         )
 
     def relabel(self, labels: np.ndarray) -> LandmarkSet:
@@ -96,7 +100,7 @@ class LandmarkSet:
         labels = np.asarray(labels, int)
         out = LandmarkSet(
             self.points, self.right, self.has_depth, labels, self.source,
-            *(getattr(self, k) for k in ROW_FIELDS), self.shapes,
+            self.person, self.tag, self.variant, self.origin, self.shapes, self.key,
         )  # fmt: skip
         return out.take(labels >= 0)
 
@@ -115,8 +119,9 @@ class LandmarkSet:
             np.concatenate([s.has_depth for s in sets]),
             np.concatenate([s.labels for s in sets]),
             "+".join(dict.fromkeys(s.source for s in sets)),
-            *(np.concatenate([getattr(s, k) for s in sets]) for k in ROW_FIELDS),
+            *(np.concatenate([getattr(s, k) for s in sets]) for k in ROW_FIELDS[:4]),
             np.concatenate([s.shapes for s in sets]),
+            np.concatenate([s.key for s in sets]),
         )
 
 

@@ -40,6 +40,7 @@ def turned(
     out = LandmarkSet(
         points, data.right, data.has_depth, data.labels, data.source,
         data.person, data.tag if tag is None else tag, data.variant, origin, data.shapes,
+        data.key,
     )  # fmt: skip
     return out.relabel(label_by_rules(points, data.shapes))
 

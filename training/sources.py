@@ -118,6 +118,7 @@ def _rows_2d(xy: np.ndarray, shapes, person, tag, source: str) -> LandmarkSet:
     """2D rows, each used as recorded and mirrored (handedness unknown; every class is
     mirror-symmetric), labelled by the rules."""
     n = len(xy)
+    keys = np.array([f"{source}:{i}" for i in range(n)], dtype=object)
     points = np.concatenate([xy, np.zeros((n, 21, 1))], axis=2)
     shapes = np.asarray(shapes, int)
     data = LandmarkSet(
@@ -131,6 +132,7 @@ def _rows_2d(xy: np.ndarray, shapes, person, tag, source: str) -> LandmarkSet:
         "2d",
         "real",
         np.concatenate([shapes, shapes]),
+        np.concatenate([keys, keys]),
     )
     return _retag_turned(data.relabel(label_by_rules(data.points, data.shapes)))
 
@@ -280,6 +282,7 @@ def photo_hands(root: Path, cache_path: Path = photos.DEFAULT_CACHE) -> Landmark
         hands.variant[keep].astype(object),
         "real",
         shapes,
+        hands.path[keep].astype(object),
     )
     return _retag_turned(data.relabel(label_by_rules(data.points, data.shapes)))
 
@@ -310,6 +313,7 @@ def mediapipe_expected(root: Path) -> LandmarkSet:
     data = LandmarkSet(
         np.array(points), right, np.ones(n, bool), shapes, "mediapipe-expected",
         "mediapipe-expected", np.array(tags, object), "expected", "real", shapes,
+        np.array(sorted(by_file), dtype=object),
     )  # fmt: skip
     return _retag_turned(data.relabel(label_by_rules(data.points, data.shapes)))
 

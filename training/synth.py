@@ -25,6 +25,7 @@ def _finger(rng: Rng, state: str) -> np.ndarray:
     ranges = {
         "extended": ((-10, 12), (0, 15), (0, 12)),
         "flexed": ((55, 95), (75, 110), (35, 75)),
+        "loose": ((35, 70), (60, 100), (20, 60)),  # a fist not squeezed tight
         "half": ((15, 50), (35, 80), (15, 50)),
         "hook": ((0, 25), (70, 105), (40, 75)),
         "curved": ((20, 45), (20, 50), (10, 35)),
@@ -68,6 +69,7 @@ ARCHETYPES: dict[str, tuple[tuple[str, str, str, str], str, tuple[int, int], flo
     "open": ((E, E, E, E), "out", (0, 12), 22, 70),
     "fist": ((F, F, F, F), "wrapped|wrapped|fist_side", (0, 9), 90, 150),
     "fist_upright": ((F, F, F, F), "tucked|fist_side", (0, 9), 35, 120),  # thumb alongside
+    "fist_loose": (("loose",) * 4, "wrapped|fist_side|tucked", (0, 9), 60, 150),
     "point": ((E, F, F, F), "tucked|side", (5, 8), 20, 80),
     "thumb": ((F, F, F, F), "up", (2, 4), 20, 150),
     "gun": ((E, F, F, F), "up", (2, 4), 20, 150),
@@ -110,16 +112,16 @@ def label_pose(archetype: str, cam: np.ndarray) -> Gesture | None:
     if archetype == "open":
         hand_up = _angle(cam[12] - cam[0], UP)
         return Gesture.OPEN_PALM if hand_up < 45 else Gesture.NONE if hand_up > 65 else None
-    if archetype in ("fist", "fist_upright"):
+    if archetype in ("fist", "fist_upright", "fist_loose"):
         return Gesture.CLOSED_FIST
     if archetype == "point":
         return Gesture.POINTING_UP if index_up < 40 else Gesture.NONE if index_up > 60 else None
     if archetype == "thumb":
         return Gesture.THUMB_UP if thumb_up < 40 else Gesture.NONE if thumb_up > 60 else None
-    if archetype == "gun":
+    if archetype == "gun":  # as rules.py: the L held upright is None, not dropped
         if thumb_up < 45 and 50 < index_up < 130:
             return Gesture.FINGER_GUN
-        if thumb_up > 65 and index_up > 60:
+        if thumb_up > 65 or index_up < 30 or index_up > 150:
             return Gesture.NONE
         return None
     return Gesture.NONE
@@ -239,7 +241,7 @@ def synthesize(n_per_class: int, seed: int = 0) -> LandmarkSet:
     want = {g: n_per_class for g in GESTURE_CLASSES}
     got: dict[Gesture, list[np.ndarray]] = {g: [] for g in GESTURE_CLASSES}
     positives = {"open": Gesture.OPEN_PALM, "fist": Gesture.CLOSED_FIST,
-                 "fist_upright": Gesture.CLOSED_FIST,
+                 "fist_upright": Gesture.CLOSED_FIST, "fist_loose": Gesture.CLOSED_FIST,
                  "point": Gesture.POINTING_UP, "thumb": Gesture.THUMB_UP,
                  "gun": Gesture.FINGER_GUN}  # fmt: skip
     none_names = list(NONE_MIX)

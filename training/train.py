@@ -11,9 +11,10 @@ bit-identical weights):
    class (synth.synthesize);
 3. **detector-error augmentation** of all of them (augment.py).
 
-Rows are weighted so that every class weighs the same and, within a class, a person
-with n rows weighs sqrt(n) (many rows of one person count, but do not drown the others;
-each synthetic archetype counts as a person).
+Rows are weighted so that every class weighs the same and, within a class, each kind of
+hand of each person (their OK signs, their thumbs-down ...) with n rows weighs sqrt(n):
+many rows of one person count, but do not drown the others, and no kind of None hand
+drowns the rest; each synthetic archetype counts as a person.
 Two models (``MODELS``): ``seed000``, the 64/16/16 MLP of seed 000 on feature version 1,
 and ``ensemble``, three 128/64/32 MLPs (seeds differ) on feature version 2, averaged.
 """
@@ -189,19 +190,24 @@ def expand(real: datasets.LandmarkSet, options: TrainingOptions) -> datasets.Lan
 
 def features(data: datasets.LandmarkSet, options: TrainingOptions) -> np.ndarray:
     """Features of every sample; a ``depth_dropout`` share of the 3D samples is shown
-    without depth, so the model works with and without z."""
+    without depth, so the model works with and without z. Without depth the chirality
+    says nothing about the class (in 2D a right palm is a left hand's back, and every
+    class allows both), and 2D rows never know it: such samples get a random one, as
+    the 2D rows are used both ways and the 2D mode reads both."""
     rng = np.random.default_rng(options.seed + 7)
     drop = data.has_depth & (rng.random(len(data)) < options.depth_dropout)
+    flip = drop & (rng.random(len(data)) < 0.5)
     return hand_features_batch(
-        data.points, data.right, data.has_depth & ~drop, options.spec.feature_version
+        data.points, data.right != flip, data.has_depth & ~drop, options.spec.feature_version
     )
 
 
 def sample_weights(data: datasets.LandmarkSet) -> np.ndarray:
-    """Every class weighs the same; within it, a person with n rows weighs sqrt(n)
-    (each synthetic archetype counts as one person)."""
-    who = np.where(data.person == "", "synthetic:" + data.tag.astype(str), data.person)
-    keys = [f"{p}\x00{c}" for p, c in zip(who, data.labels, strict=True)]
+    """Every class weighs the same; within it, each kind of hand of each person (a
+    person's OK signs, their thumbs-down, ...; for a gesture class its rows) with n rows
+    weighs sqrt(n); each synthetic archetype counts as one person."""
+    who = np.where(data.person == "", "synthetic", data.person)
+    keys = [f"{p}\x00{t}\x00{c}" for p, t, c in zip(who, data.tag, data.labels, strict=True)]
     counts = Counter(keys)
     w = np.array([1.0 / np.sqrt(counts[k]) for k in keys])
     for c in np.unique(data.labels):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -47,6 +48,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preview-bind", default="127.0.0.1")
     parser.add_argument(
         "--data", type=Path, default=None, help="shared data folder (replay and None check)"
+    )
+    parser.add_argument(
+        "--replay-synthetic",
+        type=int,
+        default=None,
+        metavar="N",
+        help="synthetic hands per class in the replay (default: the weights' own recipe)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_model_arguments(parser)
@@ -89,9 +97,9 @@ def _record(args, steps, tracker, source, preview, progress: bool):
             bar = tqdm(total=100, unit="%", disable=not progress, leave=True,
                        bar_format="{desc} |{bar}| {n_fmt}%")  # fmt: skip
         if state.phase == "countdown":
-            count = int(state.remaining_s) + 1
+            count = math.ceil(max(0.0, state.remaining_s - session.settle_s))
             if count != last_count:
-                bar.set_description(f"  get ready {count}")
+                bar.set_description(f"  get ready {count}" if count else "  hold still")
                 last_count = count
         else:
             bar.set_description(f"  hold it ({state.rows} hands)")
@@ -119,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(e), 2)
     if not classes or args.seconds <= 0 or args.countdown < 0:
         return _fail("--classes must name gestures; --seconds > 0, --countdown >= 0", 2)
+    if args.replay_synthetic is not None and args.replay_synthetic < 0:
+        return _fail("--replay-synthetic must be >= 0", 2)
     # training code only from here on (the service never imports it)
     from gesture_teleop.daemon.perception.hands import HandTracker
     from gesture_teleop.training import enrol, sources
@@ -162,7 +172,10 @@ def run(args: argparse.Namespace) -> int:
 
     print("loading the shared training data for the replay and the None check...", flush=True)
     corpus = sources.corpus(data)
-    replay = expand(corpus, TrainingOptions(model=model_name))
+    synthetic = base.metadata.get("synthetic_per_class", 2000)
+    if args.replay_synthetic is not None:
+        synthetic = args.replay_synthetic
+    replay = expand(corpus, TrainingOptions(model=model_name, synthetic_per_class=synthetic))
     bar = tqdm(total=len(base.model.members) * enrol.EnrolOptions().epochs, desc="fine-tuning",
                unit="epoch", disable=not progress)  # fmt: skip
     try:

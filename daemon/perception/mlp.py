@@ -16,6 +16,11 @@ import numpy as np
 HIDDEN = (64, 16, 16)
 
 
+def _compact(a: np.ndarray) -> np.ndarray:
+    small = np.asarray(a).astype(np.float32)
+    return small if np.array_equal(small.astype(np.float64), a) else np.asarray(a)
+
+
 def softmax(logits: np.ndarray) -> np.ndarray:
     z = logits - logits.max(axis=-1, keepdims=True)
     e = np.exp(z)
@@ -56,9 +61,11 @@ class MLP:
 
     # ------------------------------------------------------------------ persistence
     def to_arrays(self) -> dict[str, np.ndarray]:
+        """Weights and biases as float32 when that loses nothing (training runs in
+        float32, so the shipped files are half the size), else as they are."""
         out = {"mean": self.mean, "std": self.std, "n_layers": np.array(len(self.weights))}
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            out[f"W{i}"], out[f"b{i}"] = w, b
+            out[f"W{i}"], out[f"b{i}"] = _compact(w), _compact(b)
         return out
 
     @classmethod

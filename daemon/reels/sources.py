@@ -32,6 +32,9 @@ DEFAULT_LABELS = (
     "TwoOpenPalms",
     "ClosedFist_TwoHands",
     "Mixed_TwoHands(ClosedFist+OpenPalm)",
+    "Other(2 fingers)",  # None poses (peace, three, four)
+    "Other(3 fingers)",
+    "Other(4 fingers)",
 )
 DEFAULT_FOLDER = "images/subhih_handsdataset/"
 # Thumb-up hands shown upside down (MediaPipe's "none" test photos): a reel turns them by

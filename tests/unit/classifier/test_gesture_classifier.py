@@ -1,5 +1,7 @@
-"""GestureClassifier: the shipped weights on MediaPipe's own landmarks, thresholds,
-never forcing unknown poses, weights-file errors."""
+"""GestureClassifier: the shipped weights on MediaPipe's own landmarks (these few hands
+are in the training data now, so this is a sanity check; the held-out numbers are
+bench/accuracy.py's leave-one-person-out), thresholds, never forcing unknown poses,
+the 2D mode, operator weights, weights-file errors."""
 
 from __future__ import annotations
 
@@ -9,8 +11,10 @@ import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.classifier import (
     DEFAULT_WEIGHTS,
+    SEED000_WEIGHTS,
     GestureClassifier,
     GestureModelError,
+    operator_weights,
 )
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation
 from gesture_teleop.training import synth
@@ -43,7 +47,7 @@ def classifier() -> GestureClassifier:
 
 def test_shipped_weights_exist_and_are_small() -> None:
     assert DEFAULT_WEIGHTS.is_file()
-    assert DEFAULT_WEIGHTS.stat().st_size < 200_000
+    assert DEFAULT_WEIGHTS.stat().st_size < 400_000  # three 128/64/32 MLPs (float32)
 
 
 @pytest.mark.parametrize(
@@ -132,3 +136,42 @@ def test_broken_landmarks_are_none_not_a_crash(classifier, shared_data: Path) ->
     got = classifier.classify_batch([bad, good, bad])
     assert got[0] == got[2] == (Gesture.NONE, 0.0)
     assert got[1][0] is Gesture.THUMB_UP
+
+
+def test_the_two_shipped_models() -> None:
+    """The default is the ensemble (3 MLPs 128/64/32, feature version 2); the seed-000
+    64/16/16 MLP on feature version 1 ships beside it."""
+    ensemble, seed000 = GestureClassifier.load(), GestureClassifier.load(SEED000_WEIGHTS)
+    assert ensemble.feature_version == 2 and len(ensemble.model.members) == 3
+    assert [w.shape[1] for w in ensemble.model.members[0].weights] == [128, 64, 32, 6]
+    assert seed000.feature_version == 1 and len(seed000.model.members) == 1
+    assert [w.shape[1] for w in seed000.model.members[0].weights] == [64, 16, 16, 6]
+    assert SEED000_WEIGHTS.stat().st_size < 200_000
+
+
+def test_2d_mode_reads_both_chiralities(classifier, shared_data: Path) -> None:
+    """Rows without z or handedness: a row and its mirror image get the same answer, and
+    the answer is the mean of reading the row as a right and as a left hand."""
+    hands = list(_mediapipe_hands(shared_data).values())
+    xy = np.array([h.landmarks[:, :2] for h in hands])
+    p = classifier.probabilities_2d(xy)
+    np.testing.assert_array_equal(p, classifier.probabilities_2d(xy * [-1.0, 1.0]))
+    points = np.concatenate([xy, np.zeros((len(xy), 21, 1))], axis=2)
+    flat = np.zeros(len(xy), bool)
+    halves = [classifier.probabilities_points(points, right, flat) for right in (~flat, flat)]
+    np.testing.assert_allclose(p, (halves[0] + halves[1]) / 2, atol=1e-15)
+    assert classifier.classify_rows(xy[:0]) == []
+
+
+def test_enrolled_operator_weights(classifier, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    path = operator_weights("alice")
+    assert path == tmp_path / "gesture-teleop" / "operators" / "alice.npz"
+    with pytest.raises(GestureModelError, match="not enrolled"):
+        GestureClassifier.load(operator="alice")
+    classifier.save(path)
+    again = GestureClassifier.load(operator="alice", threshold=0.9)
+    assert again.threshold == 0.9 and len(again.model.members) == len(classifier.model.members)
+    for bad in ("", "../x", "a/b", "x" * 65, ".hidden"):
+        with pytest.raises(GestureModelError, match="bad operator name"):
+            operator_weights(bad)
