@@ -81,10 +81,10 @@ def main(argv: list[str] | None = None) -> int:
         data, x = pool.without([person])
         base = fit_classifier(data, x, options)
         train_rows, held = split(corpus, person, rng)
-        tuned = enrol.fine_tune(base, train_rows, data)
         nones = enrol.none_rows(corpus, exclude=[person])
-        before, after = enrol.none_check(base, nones), enrol.none_check(tuned, nones)
-        ok, reason = enrol.accept(before, after)
+        accepted, before, attempts = enrol.enrol_model(base, train_rows, data, nones)
+        ok, after, reason = accepted is not None, attempts[-1].score, attempts[-1].reason
+        tuned = attempts[-1].model  # the accepted one, or the last one tried
         print(f"\n{person}: {len(train_rows)} enrolment rows, {len(held)} held back "
               f"({time.monotonic() - begin:.0f} s)")  # fmt: skip
         for variant in ("full", "lite") if "2d" not in set(held.variant) else ("full",):
@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  shared None sets (others, {before.rows} rows): accuracy {before.accuracy:.4f} "
               f"-> {after.accuracy:.4f}, ClosedFist {before.fist:.4f} -> {after.fist:.4f}, "
               f"OpenPalm {before.palm:.4f} -> {after.palm:.4f}: "
-              f"{'saved' if ok else 'REFUSED'} ({reason})")  # fmt: skip
+              f"{'saved' if ok else 'REFUSED'} at operator share {attempts[-1].share} "
+              f"after {len(attempts)} attempt(s) ({reason})")  # fmt: skip
     print(f"\n{time.monotonic() - begin:.0f} s")
     return 0
 

@@ -59,6 +59,14 @@ def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
         raise ConfigError(full, message, f"profile {profile!r}") from None
 
 
+def check_gestures(config: DaemonConfig) -> None:
+    """The gesture weights load (an enrolled ``perception.operator`` exists and is
+    readable), or a ConfigError before anything is opened or logged."""
+    from gesture_teleop.daemon.pipeline import load_gestures
+
+    load_gestures(config)
+
+
 def is_camera_spec(spec: str) -> bool:
     from gesture_teleop.daemon.sources import is_camera_spec as source_is_camera
 
@@ -104,6 +112,7 @@ def check_config(config_path: str | None, flags: Layer) -> int:
     try:
         config = load_config(config_path, flags)
         build_policy_checked(config)
+        check_gestures(config)
     except ConfigError as exc:
         print(f"gesture-daemon: {exc}", file=sys.stderr)
         return 2
@@ -145,6 +154,7 @@ def _run(
     from gesture_teleop.protocol.transports import open_transport
 
     policy = build_policy_checked(config)
+    check_gestures(config)
     feed = build_feed(config)
     notifier = Notifier(environ)
     log.info("config: %s", config.path or "(defaults, no file)")

@@ -151,7 +151,7 @@ class Session:
 class EnrolOptions:
     operator_share: float = 0.3  # of the total sample weight on the operator's rows
     augment_copies: int = 8  # detector-error copies of every operator row
-    replay_rows: int = 40_000  # rows drawn from the shared training pool
+    replay_rows: int = 0  # rows drawn from the shared training pool (0 = all of it)
     epochs: int = 6
     learning_rate: float = 5e-4
     seed: int = 0
@@ -161,6 +161,12 @@ class EnrolOptions:
             raise ValueError("operator_share must be in (0, 1)")
         if self.epochs < 1 or self.replay_rows < 0 or self.augment_copies < 0:
             raise ValueError("epochs >= 1, replay_rows >= 0, augment_copies >= 0")
+
+
+# The operator's share of the weight, tried in this order: the first fine-tuned model
+# that is not worse on the shared None sets is kept (a smaller share moves the shipped
+# model less). If none passes, nothing is saved.
+SHARES = (0.3, 0.15, 0.075)
 
 
 def _features(data: LandmarkSet, version: int) -> np.ndarray:
@@ -258,3 +264,39 @@ def accept(before: NoneScore, after: NoneScore) -> tuple[bool, str]:
     if after.palm > before.palm:
         problems.append(f"None taken for OpenPalm {after.palm:.4f} > {before.palm:.4f}")
     return (not problems, "; ".join(problems) or "None is not worse")
+
+
+@dataclass(slots=True)
+class Attempt:
+    share: float
+    score: NoneScore
+    accepted: bool
+    reason: str
+    model: GestureClassifier
+
+
+def enrol_model(
+    base: GestureClassifier,
+    operator: LandmarkSet,
+    replay: LandmarkSet,
+    nones: LandmarkSet,
+    options: EnrolOptions | None = None,
+    shares: Sequence[float] = SHARES,
+    progress=None,
+) -> tuple[GestureClassifier | None, NoneScore, list[Attempt]]:
+    """Fine-tune with each operator share in turn until a model passes the None check.
+    Returns (the accepted model or None, the base model's None score, the attempts)."""
+    import dataclasses
+
+    opts = options or EnrolOptions()
+    before = none_check(base, nones)
+    attempts = []
+    for share in shares:
+        tuned = fine_tune(base, operator, replay, dataclasses.replace(opts, operator_share=share),
+                          progress=progress)  # fmt: skip
+        after = none_check(tuned, nones)
+        ok, reason = accept(before, after)
+        attempts.append(Attempt(share, after, ok, reason, tuned))
+        if ok:
+            return tuned, before, attempts
+    return None, before, attempts

@@ -13,7 +13,10 @@ points, so every real, turned or augmented row is relabelled here:
 | | | | or index within 30 / beyond 150 |
 | ClosedFist | - | any orientation | - |
 
-Hands between the two bounds are ambiguous and dropped.
+Hands between the two bounds are ambiguous and dropped. A PointingUp-shaped hand whose
+index tip does not reach beyond 1.2 times its knuckle's distance from the wrist (in the
+image) does not show an extended index at all (curled, or pointing into the camera) and
+is dropped too: it is neither PointingUp nor a pointing hand that is None.
 
 Angles are measured in the image plane (y points down), as the 2D rows allow.
 """
@@ -44,6 +47,15 @@ def directions(points: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+INDEX_REACH = 1.2  # index tip / index knuckle distance from the wrist: extended above it
+
+
+def index_reach(points: np.ndarray) -> np.ndarray:
+    p = np.asarray(points, float)[:, :, :2]
+    tip = np.linalg.norm(p[:, 8] - p[:, 0], axis=-1)
+    return tip / np.maximum(np.linalg.norm(p[:, 5] - p[:, 0], axis=-1), 1e-9)
+
+
 def _band(angle: np.ndarray, keep: float, none: float, label: int) -> np.ndarray:
     return np.where(angle <= keep, label, np.where(angle > none, NONE, DROP))
 
@@ -67,6 +79,8 @@ def label_by_rules(points: np.ndarray, shapes: np.ndarray) -> np.ndarray:
     ):
         mask = shapes == label
         out[mask] = _band(d[key], keep, none, label)[mask]
+    curled = (shapes == point) & (index_reach(points) < INDEX_REACH)
+    out[curled] = DROP
     mask = shapes == gun
     is_gun = (d["thumb"] <= 45.0) & (d["index"] >= 50.0) & (d["index"] <= 130.0)
     is_none = (d["thumb"] > 65.0) | (d["index"] < 30.0) | (d["index"] > 150.0)

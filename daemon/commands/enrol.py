@@ -65,8 +65,9 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
-def _record(args, steps, tracker, source, preview, progress: bool):
-    """Run the session on the source's frames; returns the Session."""
+def _record(args, steps, tracker, source, preview, progress: bool, base):
+    """Run the session on the source's frames; returns the Session. The hands on the
+    preview carry what the starting weights read (so the operator sees them)."""
     from gesture_teleop.daemon.perception.types import Observation
     from gesture_teleop.daemon.sources import CorruptFrame
     from gesture_teleop.training.enrol import Session
@@ -84,6 +85,10 @@ def _record(args, steps, tracker, source, preview, progress: bool):
         hands = tracker.detect(frame.image, round(frame.t * 1000.0))
         size = (frame.image.shape[1], frame.image.shape[0])
         state = session.update(frame.t, hands, size)
+        if preview is not None:
+            for hand, (gesture, score) in zip(hands, base.classify_batch(hands, size), strict=True):
+                hand.gesture = hand.raw_gesture = gesture
+                hand.gesture_score = score
         if preview is not None:
             obs = Observation(frame.t, frame.stamp_us, frame.index, size, hands)
             preview.show_guide(frame.image, obs, state.as_dict(len(steps)))
@@ -158,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.no_progress
     try:
         with source, HandTracker(hand_model, mirror=args.mirror) as tracker:
-            session = _record(args, steps, tracker, source, preview, progress)
+            session = _record(args, steps, tracker, source, preview, progress, base)
     except SourceError as e:
         return _fail(str(e), 2)
     finally:
@@ -176,28 +181,45 @@ def run(args: argparse.Namespace) -> int:
     if args.replay_synthetic is not None:
         synthetic = args.replay_synthetic
     replay = expand(corpus, TrainingOptions(model=model_name, synthetic_per_class=synthetic))
-    bar = tqdm(total=len(base.model.members) * enrol.EnrolOptions().epochs, desc="fine-tuning",
-               unit="epoch", disable=not progress)  # fmt: skip
+    total = len(base.model.members) * enrol.EnrolOptions().epochs
+    bar = tqdm(total=total, desc="fine-tuning", unit="epoch", disable=not progress)
+    nones = enrol.none_rows(corpus)
+
+    def step(_epoch: int) -> None:
+        bar.update()
+        if bar.n >= bar.total:  # a next attempt with a smaller operator share
+            bar.reset()
+
     try:
-        tuned = enrol.fine_tune(base, rows, replay, progress=lambda _e: bar.update())
+        tuned, before, attempts = enrol.enrol_model(base, rows, replay, nones, progress=step)
     finally:
         bar.close()
-    nones = enrol.none_rows(corpus)
-    before, after = enrol.none_check(base, nones), enrol.none_check(tuned, nones)
-    ok, reason = enrol.accept(before, after)
     summary = {
         "operator": args.name,
         "rows": counts,
         "none_before": before.as_dict(),
-        "none_after": after.as_dict(),
-        "saved": str(out) if ok else None,
+        "attempts": [
+            {
+                "operator_share": a.share,
+                "none_after": a.score.as_dict(),
+                "accepted": a.accepted,
+                "reason": a.reason,
+            }
+            for a in attempts
+        ],
+        "saved": str(out) if tuned is not None else None,
     }
-    if not ok:
+    if tuned is None:
         print(json.dumps(summary, indent=2))
-        return _fail(f"not saved: worse on the shared None sets ({reason})", 1)
-    check = {"before": before.as_dict(), "after": after.as_dict()}
-    tuned.metadata = {**base.metadata, "operator": args.name, "enrolled_rows": counts,
-                      "none_check": check}  # fmt: skip
+        reasons = "; ".join(f"share {a.share}: {a.reason}" for a in attempts)
+        return _fail(f"not saved: worse on the shared None sets ({reasons})", 1)
+    tuned.metadata = {
+        **base.metadata,
+        "operator": args.name,
+        "enrolled_rows": counts,
+        "none_before": before.as_dict(),
+        "none_check": summary["attempts"][-1],
+    }
     tuned.save(out)
     print(json.dumps(summary, indent=2))
     return 0

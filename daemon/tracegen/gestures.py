@@ -1,6 +1,6 @@
 """Joint angles of each gesture for the kinematic hand, and the real MediaPipe shapes.
 
-The hand is perception/handmodel.py's planar skeleton sized by MediaPipe's own test hands
+The hand is training/handmodel.py's planar skeleton sized by MediaPipe's own test hands
 (real_shapes.json), so the flexions geometry.finger_flexions measures are the sums of the
 joint angles given here.
 

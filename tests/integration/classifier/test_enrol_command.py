@@ -79,13 +79,18 @@ def test_enrol_from_a_video_saves_weights_the_operator_flag_loads(
     assert "step 1/4: OpenPalm" in result.stdout and "step 2/4: None" in result.stdout
     summary = json.loads(result.stdout[result.stdout.index("\n{\n") :])
     assert summary["rows"]["OpenPalm"] >= 35 and summary["rows"]["None"] >= 50
-    before, after = summary["none_before"], summary["none_after"]
-    assert before["rows"] == after["rows"] > 5000  # the shared None sets
+    before, attempts = summary["none_before"], summary["attempts"]
+    assert before["rows"] > 5000  # the shared None sets
+    assert [a["operator_share"] for a in attempts] == [0.3, 0.15, 0.075][: len(attempts)]
+    assert all(not a["accepted"] for a in attempts[:-1])  # it stops at the first that passes
     path = tmp_path / "gesture-teleop" / "operators" / "alice.npz"
-    if result.returncode == 1:  # refused: None got worse, and nothing was written
+    if result.returncode == 1:  # refused: None got worse every time, nothing was written
         assert "worse on the shared None sets" in result.stderr and not path.exists()
+        assert len(attempts) == 3 and not any(a["accepted"] for a in attempts)
         return
-    assert after["accuracy"] >= before["accuracy"] and summary["saved"] == str(path)
+    after = attempts[-1]["none_after"]
+    assert attempts[-1]["accepted"] and summary["saved"] == str(path)
+    assert after["accuracy"] >= before["accuracy"] and after["ClosedFist"] <= before["ClosedFist"]
     enrolled = GestureClassifier.load(operator="alice")
     shipped = GestureClassifier.load()
     assert enrolled.metadata["operator"] == "alice"

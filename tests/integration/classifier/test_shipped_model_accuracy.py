@@ -1,8 +1,9 @@
-"""The shipped gesture model on every labelled real photo of ../shared/data (none used in
-training: the model is trained on the Kazuhito00 CSV + synthetic hands only), through
-the real MediaPipe tracker with both hand models. The same numbers as bench/accuracy.py;
-the floors are issue 3's targets, except lite PointingUp (see docs/GESTURES.md: five of
-its 109 hands have broken lite landmarks, so 97 % is out of reach for any classifier)."""
+"""The shipped gesture model on every labelled real photo of ../shared/data through the
+real MediaPipe tracker (IMAGE mode) with both hand models: an in-distribution check of
+the whole chain (these photos' landmarks are in the training data since issue 13; the
+numbers for people never seen are bench/accuracy.py's leave-one-person-out). The floors
+are issue 3's, except lite PointingUp (docs/GESTURES.md: five of its 109 hands have
+broken lite landmarks)."""
 
 from __future__ import annotations
 

@@ -99,7 +99,7 @@ def test_mediapipe_finds_the_scripted_hands(name, checks, built):
 def test_classifier_reads_the_intended_gesture_on_holds(name, checks):
     check = checks[name]
     if not check.classified:
-        pytest.skip("gesture check pending: no trained gesture weights (gesture_mlp.npz)")
+        pytest.skip("gesture check pending: no trained gesture weights (gesture_ensemble.npz)")
     for track in check.tracks.values():
         assert track.hold_frames > 0
         assert track.gesture_rate >= 0.90, (track.track, track.hold_gesture_ok, track.hold_frames)

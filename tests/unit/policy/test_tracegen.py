@@ -54,7 +54,7 @@ def test_kinematic_hand_flexions_are_the_given_angles(gesture):
 
 def test_kinematic_shapes_match_the_reference():
     """World landmarks of every gesture shape, as tracegen gave them before its hand model
-    was merged into perception/handmodel.py."""
+    was merged into training/handmodel.py."""
     reference = np.load(Path(__file__).with_name("tracegen_shapes_reference.npz"))
     assert sorted(reference.files) == sorted(str(g) for g in SHAPES)
     for gesture, shape in SHAPES.items():
