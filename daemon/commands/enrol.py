@@ -9,7 +9,7 @@ the shared None sets, and written to ``$XDG_DATA_HOME/gesture-teleop/operators/N
 config key ``perception.operator``.
 
 Exit status: 0 saved; 1 not saved (no hands recorded, or the enrolled model was worse on
-None); 2 bad usage (name, source, data folder, weights).
+None); 2 bad usage (name, source, data folder, weights); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -115,6 +115,14 @@ def _record(args, steps, tracker, source, preview, progress: bool, base):
 
 
 def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except KeyboardInterrupt:
+        print("\ngesture-daemon enrol: interrupted, nothing saved", file=sys.stderr)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
     from gesture_teleop.daemon.perception.classifier import (
         GestureClassifier,
         GestureModelError,
