@@ -24,6 +24,7 @@ SUBCOMMANDS = (
     "record",
     "classify",
     "train",
+    "enrol",
     "calibrate",
     "keygen",
     "protocol",

@@ -92,6 +92,20 @@ def model_namespace(config: DaemonConfig, variant: str | None = None) -> Namespa
     )
 
 
+def load_gestures(config: DaemonConfig):
+    """The gesture classifier: the enrolled operator's weights (``perception.operator``)
+    or the shipped ones. A missing or broken operator file is a ConfigError (exit 2,
+    before anything is sent)."""
+    from gesture_teleop.daemon.config import ConfigError
+    from gesture_teleop.daemon.perception.classifier import GestureClassifier, GestureModelError
+
+    p = config.perception
+    try:
+        return GestureClassifier.load(mirrored_image=p.mirror, operator=p.operator or None)
+    except GestureModelError as exc:
+        raise ConfigError("perception.operator", str(exc)) from None
+
+
 def build_perception(
     config: DaemonConfig,
     *,
@@ -101,8 +115,6 @@ def build_perception(
 ) -> Perception:
     """Load the classifier and, for image sources, the MediaPipe models (fetched if missing).
     ``frame_budget_s`` (1 / the camera's fps) is what --model-variant auto fits a model to."""
-    from gesture_teleop.daemon.perception.classifier import GestureClassifier
-
     p = config.perception
     hands = pose = None
     if needs_trackers:
@@ -147,7 +159,7 @@ def build_perception(
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))
     return Perception(
-        GestureClassifier.load(mirrored_image=p.mirror),
+        load_gestures(config),
         HandDebouncers(DebounceConfig(p.debounce_enter_frames, p.debounce_exit_frames)),
         filters,
         hands=hands,

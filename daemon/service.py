@@ -86,6 +86,14 @@ def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
         raise ConfigError(full, message, f"profile {profile!r}") from None
 
 
+def check_gestures(config: DaemonConfig) -> None:
+    """The gesture weights load (an enrolled ``perception.operator`` exists and is
+    readable), or a ConfigError before anything is opened or logged."""
+    from gesture_teleop.daemon.pipeline import load_gestures
+
+    load_gestures(config)
+
+
 def is_camera_spec(spec: str) -> bool:
     from gesture_teleop.daemon.sources import is_camera_spec as source_is_camera
 
@@ -184,6 +192,7 @@ def check_config(config_path: str | None, flags: Layer) -> int:
         config = load_config(config_path, flags)
         build_policy_checked(config)
         check_model_files(config)
+        check_gestures(config)
         load_transport_key(config, os.environ)
     except ConfigError as exc:
         return report(exc)
@@ -310,6 +319,7 @@ def _run(
 
     policy = build_policy_checked(config)
     key = load_transport_key(config, environ)
+    check_gestures(config)
     feed = build_feed(config)
     notifier = Notifier(environ)
     closers: list[Callable[[], None]] = [feed.close]

@@ -39,6 +39,7 @@ FLAG_KEYS: dict[str, tuple[str, str]] = {
     "camera_facing": ("camera", "facing"),
     "mirror": ("perception", "mirror"),
     "hand_tracker": ("perception", "hand_tracker"),
+    "operator": ("perception", "operator"),
     "profile": ("policy", "profile"),
     "preset": ("policy", "preset"),
     "command_rate": ("loop", "command_rate_hz"),
@@ -103,6 +104,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("parallel", "single"),
         help="parallel: one landmarker per hand, run concurrently (default); "
         "single: the same one after the other on one thread (single-core boards)",
+    )
+    group.add_argument(
+        "--operator",
+        metavar="NAME",
+        help="use the gesture weights enrolled for NAME (`gesture-daemon enrol NAME`)",
     )
     group.add_argument("--profile", metavar="NAME", help="teleop profile (e.g. husky_vx300)")
     group.add_argument(
