@@ -197,4 +197,6 @@ def test_daemon_runs_mediapipe_without_what_it_leaves_out(shared_data: Path) -> 
     assert result.returncode == 0, result.stderr[-3000:]
     (hand,) = json.loads(result.stdout.splitlines()[0])["hands"]
     assert len(hand["landmarks"]) == 21 and hand["gesture"] == "OpenPalm"
-    assert "mediapipe" in loaded and "matplotlib.pyplot" in loaded
+    # matplotlib stays installed (mediapipe's drawing helpers import it), but the daemon's
+    # lazy import of those helpers (perception/mediapipe_import.py) never runs them
+    assert "mediapipe" in loaded and "matplotlib.pyplot" not in loaded

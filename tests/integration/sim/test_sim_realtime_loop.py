@@ -8,7 +8,7 @@ import threading
 import time
 
 import pytest
-from gesture_teleop.protocol.messages import BaseVelocity, Gripper
+from gesture_teleop.protocol.messages import BaseVelocity, Gripper, RobotState
 from gesture_teleop.protocol.transports import open_transport
 from gesture_teleop.sim_endpoint.config import EndpointConfig
 from gesture_teleop.sim_endpoint.endpoint import Endpoint
@@ -18,7 +18,8 @@ TICK = 1 / 240
 
 
 def test_the_paced_loop_keeps_real_time_and_its_rates() -> None:
-    """In-process (inproc transport): a sender thread streams at 30 Hz, as the daemon does."""
+    """In-process (inproc transport): a sender thread streams at 30 Hz, as the daemon does:
+    echoing the robot's latest nonce, a zero first (protocol v2 authority)."""
     endpoint_side = open_transport("inproc", bus="realtime-loop")
     sender_side = open_transport("inproc", bus="realtime-loop")
     endpoint = Endpoint(EndpointConfig(robot="husky_vx300", duration_s=SECONDS), endpoint_side)
@@ -39,14 +40,21 @@ def test_the_paced_loop_keeps_real_time_and_its_rates() -> None:
     sent = 0
     stop = threading.Event()
 
+    nonces: list[int] = []
+    sender_side.subscribe(lambda state: nonces.append(state.nonce), (RobotState,))
+
     def stream() -> None:
         nonlocal sent
         seq = 0
         while not stop.wait(1 / 30):
+            sender_side.poll(0.0)
+            if not nonces:
+                continue  # no state yet: nothing to echo
             seq += 1
             now_us = time.time_ns() // 1000
-            sender_side.publish(BaseVelocity(v=0.3, seq=seq, stamp_us=now_us))
-            sender_side.publish(Gripper(opening=0.5, seq=seq, stamp_us=now_us))
+            v = 0.3 if seq > 1 else 0.0  # the zero that arms the robot
+            sender_side.publish(BaseVelocity(v=v, seq=seq, stamp_us=now_us), nonce=nonces[-1])
+            sender_side.publish(Gripper(opening=0.5, seq=seq, stamp_us=now_us), nonce=nonces[-1])
             sent += 2
 
     thread = threading.Thread(target=stream, daemon=True)
@@ -77,13 +85,15 @@ def test_gesture_sim_keeps_the_state_rate_over_lcm(sim_run) -> None:
     time and are stamped with the wall time, so a 50 Hz rate by their stamps says that sim
     time keeps up with wall time."""
     sim_run.start_sim("husky_vx300")
+    zero = [{"type": "BaseVelocity", "v": 0.0}, {"type": "ModeState", "mode": "IDLE"}]
     stream = [
         {"type": "BaseVelocity", "v": 0.2},
         {"type": "ArmTarget", "joint_mask": 1, "joint_positions": [0.1, 0, 0, 0, 0, 0, 0]},
         {"type": "Gripper", "opening": 0.5},
         {"type": "ModeState", "mode": "ACTIVE"},
     ]
-    script = {"rate_hz": 30, "segments": [{"duration": 3.0, "messages": stream}]}
+    segments = [{"duration": 0.1, "messages": zero}, {"duration": 3.0, "messages": stream}]
+    script = {"rate_hz": 30, "segments": segments}
     states, _ = sim_run.send(script)
     stamps = [s["stamp_us"] / 1e6 for s in states]
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
