@@ -86,6 +86,18 @@ def can_round_trips(msg):
     return unsigned, with_mac
 
 
+def can_hmac_round_trip(msg):
+    """The CAN MAC alone: the sender's tag and the receiver's check over the cycle's frames."""
+    codec, mac = CanCodec(), Mac(KEY)
+    frames = codec.encode(msg)
+
+    def sign_and_verify() -> None:
+        tag = mac.can(7, 0x1234, 0, frames)
+        assert mac.can(7, 0x1234, 0, frames) == tag
+
+    return sign_and_verify
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=20_000)
@@ -127,6 +139,13 @@ def main() -> int:
         f"{lcm_signed - lcm_plain:.1f} ({verdict(lcm_signed - lcm_plain <= MAC_TARGET_US)}), "
         f"CAN with its authenticator frame {can_signed - can_plain:.1f} "
         f"({verdict(can_signed - can_plain <= MAC_TARGET_US)})"
+    )
+    can_hmac, _ = median_us(can_hmac_round_trip(sample_messages(1)[0]), args.iterations)
+    print(
+        f"CAN BaseVelocity: the HMAC itself (tag + check) {can_hmac:.1f} us "
+        f"({verdict(can_hmac <= MAC_TARGET_US)}); the rest of the authenticated cycle "
+        f"(its authenticator frame with CRC, the stateful receiver: sets, E2E counters, "
+        f"nonce candidates) {can_signed - can_plain - can_hmac:.1f} us"
     )
     lp, ls, cp, cs = best["BaseVelocity"]
     print(
