@@ -4,10 +4,14 @@ NAT and TLS, so an operator can drive a robot from anywhere.
 Key expressions: ``gt/<robot>/<message>`` (``gt/r1/base_velocity``, ``gt/r1/robot_state``,
 ``gt/r1/view``); one robot name is one key space, so robots and operators sharing a router
 never see each other's traffic. The payload is exactly the LCM message the ``lcm`` transport
-sends, and what arrives goes through the same ``LcmReceiver`` (fingerprint, validation,
-freshness, reject counts) as LCM and inproc: nothing about what is accepted lives here.
+sends, signed the same way, and what arrives goes through the same ``LcmReceiver``
+(fingerprint, validation, MAC, freshness, the gate: the robot's nonce, lease and zero-first
+rules, protocol/authority.py; reject counts) as LCM and inproc: nothing about what is
+accepted lives here. The MAC covers the LCM channel name (``GT_...``), not the robot name;
+a command is bound to its robot by the nonce it echoes, which only that robot issued.
 
-Order. Within a session the messages of one type are never delivered out of order:
+Order. Within a session the messages of one type are never delivered out of order, and
+commands (one priority) reach ``poll()`` in the order they were sent, across types:
 
 * each type has one publisher with one priority (commands ``REAL_TIME``, express; state and
   heartbeats ``INTERACTIVE_HIGH``; the view ``DATA_LOW``), reliable, and Zenoh keeps the order
@@ -15,9 +19,11 @@ Order. Within a session the messages of one type are never delivered out of orde
 * ``CongestionControl.DROP``: a full queue drops (the next command supersedes it), it never
   blocks the sender and never reorders; only the e-stop blocks (it must not be dropped);
   queues hold 16 batches per priority (``LINK_DEFAULTS``), not Zenoh's 2;
-* the Zenoh callback (a Rust thread) only appends ``(channel, payload)`` to one FIFO and
-  writes a byte to a pipe; ``poll()`` drains that FIFO in order on the caller's thread, and
-  ``fileno()`` is the pipe's read end, so select/epoll loops work as with LCM;
+* the Zenoh callback runs on the thread that reads the link (``indirect=False``: not
+  zenoh-python's default of one Python thread per subscriber, which reorders types), only
+  appends ``(channel, payload)`` to one FIFO and writes a byte to a pipe; ``poll()``
+  drains that FIFO in order on the caller's thread, and ``fileno()`` is the pipe's read
+  end, so select/epoll loops work as with LCM;
 * the receiver's per-session sequence check refuses anything that would still arrive out
   of order (counted as ``stale_counter``), so it is never dispatched.
 
@@ -29,7 +35,8 @@ backoff and no failure when the router is not up yet. A native Zenoh JSON5 file
 (mode, connect, listen).
 
 Robots announce themselves with a liveliness token ``gt/<robot>/alive/<profile>/<holder>``
-(``announce``); ``live_robots`` lists them (``gesture-daemon robots``).
+(``announce``; the holder is the lease holder's session in hex, or ``none``); ``live_robots``
+lists them (``gesture-daemon robots``).
 """
 
 from __future__ import annotations
@@ -188,11 +195,27 @@ def robot_key(robot: str, leaf: str) -> str:
     return f"{KEY_ROOT}/{robot}/{leaf}"
 
 
+def holder_id(session: int) -> str:
+    """The lease holder as a liveliness token names it: its session in hex, as RobotState's
+    `lease_holder` (and the daemon's log) give it, or "none"."""
+    return f"{session:x}" if session else NO_HOLDER
+
+
 @dataclass(frozen=True, slots=True)
 class RobotAnnouncement:
     name: str
     profile: str
-    holder: str = NO_HOLDER
+    holder: str = NO_HOLDER  # holder_id(): the lease holder's session in hex, or "none"
+
+    @property
+    def holder_session(self) -> int | None:
+        """The holder's session (0: nobody), None if the token's holder is not one."""
+        if self.holder == NO_HOLDER:
+            return 0
+        try:
+            return int(self.holder, 16)
+        except ValueError:
+            return None
 
     @property
     def key(self) -> str:
@@ -274,6 +297,10 @@ class ZenohTransport(Transport):
         self._queue: deque[tuple[str, bytes]] = deque()
         self.overflow = 0  # received but dropped because nobody polled (oldest first)
         self._wake_r, self._wake_w = os.pipe()
+        # On the thread that receives from the link, not zenoh-python's default of one Python
+        # thread per subscriber: those threads reorder types (a STOPPING heartbeat, which
+        # releases the lease, could pass the stops sent before it). `_on_sample` only queues.
+        self._in_arrival_order = zenoh.handlers.Callback(self._on_sample, indirect=False)
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
         self._closed = False
@@ -351,7 +378,7 @@ class ZenohTransport(Transport):
                 continue
             self._subscribers[msg_type] = self._session.declare_subscriber(
                 robot_key(self.robot_name, MESSAGE_KEYS[msg_type]),
-                self._on_sample,
+                self._in_arrival_order,
                 allowed_origin=zenoh.Locality.REMOTE,
             )
 
@@ -404,11 +431,13 @@ class ZenohTransport(Transport):
 
     # --- robots on the network ----------------------------------------------------------
 
-    def announce(self, profile: str, holder: str = NO_HOLDER) -> RobotAnnouncement:
-        """Declare (or re-declare, when something changed) this robot's liveliness token."""
+    def announce(self, profile: str, holder: int = 0) -> RobotAnnouncement:
+        """Declare this robot's liveliness token, naming `profile` and the session that holds
+        its control lease (0: nobody); re-declare it when either changes (the endpoint does
+        on every lease change). The new token is up before the old one goes, so the robot
+        never disappears from `gesture-daemon robots` in between."""
         check_name("profile", profile)
-        check_name("lease holder", holder)
-        announcement = RobotAnnouncement(self.robot_name, profile, holder)
+        announcement = RobotAnnouncement(self.robot_name, profile, holder_id(holder))
         if announcement != self.announcement:
             old = self._token
             self._token = self._session.liveliness().declare_token(announcement.key)

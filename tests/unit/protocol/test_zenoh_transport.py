@@ -22,10 +22,13 @@ from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.lcm_codec import LcmCodec
 from gesture_teleop.protocol.messages import (
     ALL_MESSAGE_TYPES,
+    ArmTarget,
     BaseVelocity,
+    DaemonState,
     EStop,
     Gripper,
     Heartbeat,
+    ModeState,
     RobotState,
 )
 from gesture_teleop.protocol.roundtrip import payload_key, sample_messages
@@ -203,11 +206,12 @@ def test_liveliness_announces_name_profile_and_holder(router) -> None:
             RobotAnnouncement("r2", "stretch"),
         ]
         assert wait_until(lambda: viewer.live_robots(0.5) == expected)
-        robot.announce("husky_vx300", holder="op7")  # the lease holder hook re-declares
-        assert wait_until(
-            lambda: RobotAnnouncement("r1", "husky_vx300", "op7") in viewer.live_robots(0.5)
-        )
+        holder = 0x2F3A_0C41_9E77_D015
+        robot.announce("husky_vx300", holder=holder)  # the lease holder: re-declared
+        held = RobotAnnouncement("r1", "husky_vx300", "2f3a0c419e77d015")
+        assert wait_until(lambda: held in viewer.live_robots(0.5))
         assert RobotAnnouncement("r1", "husky_vx300") not in viewer.live_robots(0.5)
+        assert held.holder_session == holder and expected[0].holder_session == 0
         other.close()
         assert wait_until(lambda: [a.name for a in viewer.live_robots(0.5)] == ["r1"])
         with pytest.raises(ZenohConfigError):
@@ -314,3 +318,45 @@ def test_poll_is_bounded_and_returns_on_a_flood(pair) -> None:
 def test_message_types_are_all_keyed() -> None:
     assert set(MESSAGE_KEYS) == set(ALL_MESSAGE_TYPES)
     assert dataclasses.is_dataclass(RobotAnnouncement)
+
+
+def test_a_sessions_command_cycles_arrive_in_send_order_across_types(pair) -> None:
+    """What the LCM socket gives and the robot's rules rely on: one session's messages reach
+    `poll()` in the order they were sent, across types (one priority on one link), so a
+    STOPPING heartbeat (it releases the lease) never overtakes the stops sent before it.
+    Zenoh's default Python callbacks run on one thread per subscriber, which reorders types."""
+    daemon, robot = pair
+    got: list = []
+    robot.subscribe(got.append, (BaseVelocity, ArmTarget, Gripper, ModeState, Heartbeat))
+    connected(daemon, robot, got)
+    stamp = time.time_ns() // 1000
+    sent: list = []
+    for seq in range(1, 301):
+        cycle = [
+            BaseVelocity(v=0.1, seq=seq, stamp_us=stamp + seq),
+            ArmTarget(seq=seq, stamp_us=stamp + seq),
+            Gripper(opening=0.5, seq=seq, stamp_us=stamp + seq),
+            ModeState(seq=seq, stamp_us=stamp + seq),
+        ]
+        daemon.publish_cycle(cycle, nonce=7)
+        sent += cycle
+        if seq % 10 == 0:
+            beat = Heartbeat(state=DaemonState.STOPPING, seq=seq, stamp_us=stamp + seq)
+            daemon.publish(beat, nonce=7)
+            sent.append(beat)
+    assert wait_until(lambda: any(m.seq == 300 for m in got), 10.0, poll=[robot])
+    wait_until(lambda: False, 0.5, poll=[robot])
+    position = {(type(m), m.seq): i for i, m in enumerate(sent)}
+    order = [position[(type(m), m.seq)] for m in got]
+    commands = [i for i, m in zip(order, got, strict=True) if not isinstance(m, Heartbeat)]
+    print(f"\n{len(got)} of {len(sent)} arrived")
+    assert commands == sorted(commands)  # one priority: exactly the send order
+    for k, msg in enumerate(got):  # a heartbeat never passes a command sent before it
+        if isinstance(msg, Heartbeat):
+            overtaken = [
+                (type(m).__name__, m.seq)
+                for i, m in zip(order[k + 1 :], got[k + 1 :], strict=True)
+                if i < order[k] and not isinstance(m, Heartbeat)
+            ]
+            assert not overtaken, (msg.seq, overtaken[:4])
+    assert robot.rejects.total == 0
