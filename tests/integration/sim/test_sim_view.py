@@ -9,12 +9,13 @@ import subprocess
 import sys
 import time
 import uuid
+from dataclasses import fields
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from gesture_teleop.protocol.messages import BaseVelocity, Heartbeat
+from gesture_teleop.protocol.messages import BaseVelocity, Heartbeat, RejectCounters, RobotState
 from gesture_teleop.protocol.transports import open_transport
 from gesture_teleop.sim_endpoint.config import EndpointConfig, ViewConfig
 from gesture_teleop.sim_endpoint.endpoint import Endpoint
@@ -42,9 +43,15 @@ def test_view_frames_mirror_the_world_and_echo_the_heartbeat() -> None:
         robot="husky_vx300", view=ViewConfig(rate_hz=10.0, cpu_budget=1.0), watchdog_ms=1000
     )
     endpoint = Endpoint(config, robot_side)
+    states: list[RobotState] = []
+    operator.subscribe(states.append, (RobotState,))
     try:
+        while not states:  # like a daemon: hear the robot's nonce, echo it (protocol v2)
+            endpoint.tick()
+            operator.poll()
+        nonce = states[-1].nonce
         beat = Heartbeat(seq=1, stamp_us=time.time_ns() // 1000)
-        operator.publish(beat)
+        operator.publish(beat, nonce=nonce)
         _wait_frames(endpoint, frames, 1)
         first = frames[-1]
         image = cv2.imdecode(np.frombuffer(first.jpeg, np.uint8), cv2.IMREAD_COLOR)
@@ -53,8 +60,14 @@ def test_view_frames_mirror_the_world_and_echo_the_heartbeat() -> None:
         assert first.echo_stamp_us == beat.stamp_us and first.echo_hold_us >= 0
         assert 0 <= first.round_trip_us(time.time_ns() // 1000) < 60_000_000
         stamp = time.time_ns() // 1000
+        heard = len(states)
+        while len(states) == heard:  # the nonce now (the renderer's start took a while)
+            endpoint.tick()
+            operator.poll()
+        operator.publish(BaseVelocity(seq=0, stamp_us=stamp), nonce=states[-1].nonce)  # zero
         for seq in range(1, 300):  # drive 1.2 s at 1 m/s: the renderer must show the move
-            operator.publish(BaseVelocity(v=1.0, seq=seq, stamp_us=stamp + seq))
+            velocity = BaseVelocity(v=1.0, seq=seq, stamp_us=stamp + seq)
+            operator.publish(velocity, nonce=states[-1].nonce)
             operator.poll()
             robot_side.poll()
             endpoint.tick()
@@ -126,7 +139,8 @@ def test_lcm_view_beside_the_commands_costs_receivers_no_rejects(netns, tmp_path
         sim.wait(timeout=20)
     assert int(count[0]) >= 3 and count[1] == "320", count
     rejects = re.search(r"rejects (RejectCounters\(.*\))", stderr)
-    assert rejects and re.findall(r"=(\d+)", rejects.group(1)) == ["0"] * 5, stderr
+    counts = re.findall(r"=(\d+)", rejects.group(1)) if rejects else []
+    assert counts == ["0"] * len(fields(RejectCounters)), stderr
 
 
 def test_nothing_is_rendered_until_someone_watches(tmp_path) -> None:
