@@ -151,6 +151,9 @@ class Endpoint:
             clock=lambda: self.world.sim_time,
             nonce_clock=time.monotonic,  # the nonce window is real time on the wire
         )
+        # Zenoh: the liveliness token names the lease holder (`gesture-daemon robots`)
+        self._announce = getattr(transport, "announce", None)
+        self._announced_holder = 0  # gesture-sim announces "none" before the endpoint runs
         if transport is not None:
             transport.set_gate(self.authority)
             # heartbeats go through the gate too: a STOPPING one releases the lease
@@ -280,6 +283,8 @@ class Endpoint:
         self._state_seq += 1
         rejects = self.transport.rejects if self.transport is not None else RejectCounters()
         authority = self.authority.state(self.sim_time)
+        if authority.lease_holder != self._announced_holder:
+            self._lease_changed(authority.lease_holder)
         state = build_state(
             self.robot.read_state(),
             watchdog=self.watchdog_state(),
@@ -303,6 +308,16 @@ class Endpoint:
                 return state
         self.stats.states_published += 1
         return state
+
+    def _lease_changed(self, holder: int) -> None:
+        log.info("control lease: %s", f"held by {holder:x}" if holder else "free")
+        self._announced_holder = holder
+        if self._announce is None:
+            return
+        try:
+            self._announce(self.config.robot, holder)
+        except Exception as exc:  # the token is informational: keep controlling
+            log.warning("lease holder not announced: %s", exc)
 
     def snapshot(self) -> Path:
         path = self.config.snapshot_dir / f"{self.scene.name}_{self.world.tick:08d}.png"

@@ -13,6 +13,7 @@ import pytest
 
 from tests.hil import inputs
 from tests.hil.chain import HIL_MODEL, Chain
+from tests.hil.zenoh_chain import Tls, ZenohChain
 
 
 @pytest.fixture(scope="session")
@@ -81,3 +82,26 @@ def chain(netns, tmp_path, request):
     run = Chain(netns, tmp_path, wire)
     yield run
     run.close()
+
+
+@pytest.fixture(scope="session")
+def regrip_trace(husky_reel, hil_dir) -> Path:
+    """The husky reel's left fist (onset, moved up) held 8 s, then no hand for 1 s, then a
+    fresh fist held 4 s: an operator who lets go and engages again."""
+    _, truth = husky_reel
+    hold = inputs.hold_frame(truth, "left_fist", 2.5)
+    gone = round(3.9 * 30)
+    frames = [*range(hold), *[hold] * 240, *[gone] * 30, *range(hold), *[hold] * 120]
+    return inputs.write_trace(truth, frames, hil_dir / "regrip_drive.jsonl")
+
+
+@pytest.fixture
+def zchain(netns, tmp_path, request):
+    """The chain over Zenoh (tests/hil/zenoh_chain.py): plain TCP, or mutual TLS with
+    ``indirect=["zchain"]`` and the parameter "tls"."""
+    tls = None
+    if getattr(request, "param", "tcp") == "tls":
+        tls = Tls.make(tmp_path / "tls", ("board-01", "robot-r1", "robot-r2"))
+    chain = ZenohChain(netns, tmp_path, tls)
+    yield chain
+    chain.close()

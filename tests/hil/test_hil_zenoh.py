@@ -4,10 +4,8 @@ impairment relay between the daemon and the router for the bad-network cases.
 
 The driving input is the husky_drive landmark trace (see test_hil_faults.py). The recorder
 connects to the router directly, so it sees what reaches the robot's side of the network.
-
-Rules that the auth branch (issue 12: robot nonces, zero-first after a trip) adds are checked
-through `auth_rule`: with ``AUTH_LANDED = False`` a violation is reported as xfail, with
-True it fails. Flip it (and add the authority tests over Zenoh) when that branch is on main.
+The bad-network cases run with a key on every process (the command authority of issue 12:
+robot nonces, lease, MAC, zero first); test_hil_zenoh_authority.py plays the attacker.
 """
 
 from __future__ import annotations
@@ -25,31 +23,15 @@ from tests.hil.zenoh_chain import RELAY_PORT, Tls, ZenohChain, fetch_json, sim_s
 
 pytestmark = [pytest.mark.netns, pytest.mark.slow]
 
-AUTH_LANDED = False
 WATCHDOG_S = 0.25
 STATE_PERIOD_S = 1 / 50
 AT_REST = 0.03
 SCHEDULING_S = 0.05
 DRIVING_V = 0.3
-FRESHNESS_WINDOW_S = 1.0  # the robot nonce's lifetime in the auth branch
+# The robot takes a nonce until 1 s after it replaced it (it rotates every 0.2 s), and the
+# daemon echoes nonces it heard in the last 0.8 s: no command older than this is applied.
+FRESHNESS_WINDOW_S = 1.0
 RECONNECT_S = 2.0
-
-
-def auth_rule(ok: bool, what: str) -> None:
-    if AUTH_LANDED:
-        assert ok, what
-    elif not ok:
-        pytest.xfail(f"needs the auth branch (issue 12): {what}")
-
-
-@pytest.fixture
-def zchain(netns, tmp_path, request):
-    tls = None
-    if getattr(request, "param", "tcp") == "tls":
-        tls = Tls.make(tmp_path / "tls", ("board-01", "robot-r1", "robot-r2"))
-    chain = ZenohChain(netns, tmp_path, tls)
-    yield chain
-    chain.close()
 
 
 @pytest.fixture(scope="session")
@@ -64,25 +46,14 @@ def is_driving(records) -> bool:
 
 
 def start_robot(chain: ZenohChain, robot: str = "husky_vx300", name: str = "r1", *extra):
-    bus = chain.start_recorder_on(name, name=f"bus_{name}")
-    chain.start_sim_on(name, robot, *extra, name=f"sim_{name}")
-    chain.wait_robot_state(bus)
-    return bus
+    return chain.start_robot_on(name, robot, *extra)
 
 
 @pytest.mark.parametrize("zchain", ["tcp", "tls"], indirect=True)
 def test_drive_through_a_router_with_the_robot_view(zchain, long_drive_trace):
     zchain.start_router()
     bus = start_robot(zchain)
-    listing = zchain.netns.run(
-        [str(VENV_BIN / "gesture-daemon"), "robots", *zchain.zenoh_args("ops", "board-01")[2:]],
-        capture_output=True,
-        text=True,
-    )
-    assert listing.returncode == 0, listing.stderr
-    assert [line.split() for line in listing.stdout.splitlines()[1:]] == [
-        ["r1", "husky_vx300", "none"]
-    ], listing.stdout
+    assert zchain.robots() == [["r1", "husky_vx300", "none"]]
     daemon = zchain.start_daemon_on("r1", long_drive_trace, "husky_vx300", "--preview-port", "8081")
     zchain.wait_for(bus, is_driving, 60, "the Husky driving", watch=zchain.processes)
     deadline = time.monotonic() + 40
@@ -97,8 +68,12 @@ def test_drive_through_a_router_with_the_robot_view(zchain, long_drive_trace):
         return any(s["base_x"] > 0.35 for s in states_of(records))
 
     zchain.wait_for(bus, far, 30, "the Husky 0.35 m out", watch=[daemon])
+    holder = states_of(read_jsonl(bus))[-1]["lease_holder"]
+    listed = zchain.robots()  # the liveliness token names the lease holder
     daemon.signal(signal.SIGTERM)
     assert daemon.popen.wait(timeout=10) == 0, zchain.logs()
+    time.sleep(0.3)
+    released = zchain.robots()  # a STOPPING heartbeat released the lease
     records = read_jsonl(bus)
     states = after(states_of(records), of_type(records, "BaseVelocity")[0]["recv_wall"])
     drive = drive_of(states)
@@ -109,6 +84,9 @@ def test_drive_through_a_router_with_the_robot_view(zchain, long_drive_trace):
     )
     assert drive.along > 0.3 and abs(drive.lateral) < 0.02 and drive.peak_v > 0.45
     assert sum(states[-1]["rejected"].values()) == 0
+    assert holder != 0 and f"session is {holder:x}" in daemon.log()
+    assert listed == [["r1", "husky_vx300", f"{holder:x}"]], listed
+    assert released == [["r1", "husky_vx300", "none"]], released
     assert view["frames"] >= 2 and (view["width"], view["height"]) == (320, 240)
     assert 0 < view["rtt_ms"] < 1000
     if zchain.tls is not None:  # a board whose certificate another CA signed cannot join
@@ -202,7 +180,10 @@ def test_added_delay_the_robot_follows_and_no_command_is_older_than_the_window(
 
 
 def test_a_stalled_link_never_delivers_commands_older_than_the_window(zchain, long_drive_trace):
-    """A 1.5 s outage that TCP rides out: the backlog arrives in one burst afterwards."""
+    """A 1.5 s outage that TCP rides out: the backlog arrives in one burst afterwards, with
+    nonces the robot replaced more than a second ago (or none: the daemon stopped echoing
+    after 0.8 s without a RobotState). The robot refuses all of it."""
+    zchain.use_key()
     zchain.start_router()
     bus = start_robot(zchain, "husky_vx300", "r1", "--view-rate", "0")
     relay = zchain.start_relay()
@@ -210,29 +191,41 @@ def test_a_stalled_link_never_delivers_commands_older_than_the_window(zchain, lo
         daemon = zchain.start_daemon_on("r1", long_drive_trace, "husky_vx300", port=RELAY_PORT)
         zchain.wait_for(bus, is_driving, 60, "the Husky driving", watch=zchain.processes)
         relay.send("stall")
+        stalled = time.time()
         time.sleep(1.5)
         relay.send("restore")
+        restored = time.time()
         time.sleep(1.0)
         daemon.signal(signal.SIGTERM)
         assert daemon.popen.wait(timeout=10) == 0
     finally:
         relay.close()
-    sim = next(p for p in zchain.processes if p.name == "sim_r1")
+    sim = zchain.sim()
     assert sim.stop() == 0
     summary = sim_summary(sim.log())
-    print(f"\nHIL zenoh stall 1.5 s: oldest command the robot took {summary['age_max_ms']:.0f} ms")
-    auth_rule(
-        summary["age_max_ms"] < 1000 * FRESHNESS_WINDOW_S,
-        f"the robot took a {summary['age_max_ms']:.0f} ms old command (window 1 s)",
+    states = states_of(read_jsonl(bus))
+    during = [s for s in states if stalled + 0.4 <= s["recv_wall"] <= restored]
+    refused = before(states, restored + 0.5)[-1]["rejected"]["bad_mac"]
+    refused -= before(states, restored)[-1]["rejected"]["bad_mac"]
+    print(
+        f"\nHIL zenoh stall 1.5 s: oldest command the robot took {summary['age_max_ms']:.0f} ms;"
+        f" the backlog: {refused} refused (old or no nonce)"
     )
+    assert during and all(s["watchdog"] == "TRIPPED" for s in during)  # it was really cut off
+    assert summary["age_max_ms"] < 1000 * FRESHNESS_WINDOW_S
+    assert refused >= 20  # the backlog did arrive, and the nonce window refused it
 
 
-def test_link_cut_mid_drive_stops_the_base_and_it_stays_stopped(zchain, long_drive_trace):
+def test_link_cut_mid_drive_stops_the_base_until_a_fresh_engagement(zchain, regrip_trace):
+    """The base stops within the watchdog; when the link is back the daemon (fist still
+    held) and the robot (zero first after the trip) keep it stopped; it drives again only
+    after the operator lets go and engages afresh."""
+    zchain.use_key()
     zchain.start_router()
     bus = start_robot(zchain, "husky_vx300", "r1", "--view-rate", "0")
     relay = zchain.start_relay()
     try:
-        zchain.start_daemon_on("r1", long_drive_trace, "husky_vx300", port=RELAY_PORT)
+        daemon = zchain.start_daemon_on("r1", regrip_trace, "husky_vx300", port=RELAY_PORT)
         zchain.wait_for(bus, is_driving, 60, "the Husky driving", watch=zchain.processes)
         relay.send("cut")
         cut = time.time()
@@ -246,7 +239,13 @@ def test_link_cut_mid_drive_stops_the_base_and_it_stays_stopped(zchain, long_dri
             "the daemon back through the relay",
         )
         back = time.time()
-        time.sleep(2.0)
+        zchain.wait_for(
+            bus,
+            lambda r: any(s["base_v"] > DRIVING_V for s in after(states_of(r), back)),
+            40,
+            "a drive after the operator's fresh engagement",
+            watch=[daemon],
+        )
     finally:
         relay.close()
     records = read_jsonl(bus)
@@ -258,21 +257,35 @@ def test_link_cut_mid_drive_stops_the_base_and_it_stays_stopped(zchain, long_dri
     stopped = next(s for s in later if abs(s["base_v"]) < AT_REST)
     trip_delay = tripped["stamp_us"] * 1e-6 - last["recv_wall"]
     stop_delay = stopped["stamp_us"] * 1e-6 - last["recv_wall"]
-    resumed = after(commands, back)
-    moving_after = [s for s in after(states_of(records), back) if abs(s["base_v"]) >= AT_REST]
+    engaged = next(c for c in after(commands, back) if c["v"] > 0)  # the fresh engagement
+    held = [c for c in after(commands, back) if c["recv_wall"] < engaged["recv_wall"]]
+    quiet = [s for s in after(states_of(records), back) if s["recv_wall"] <= engaged["recv_wall"]]
+    released = [
+        m for m in of_type(records, "ModeState") if back < m["recv_wall"] < engaged["recv_wall"]
+    ]
+    first_back = after(states_of(records), restored)[:3]
     print(
         f"\nHIL zenoh link cut: watchdog tripped {1000 * trip_delay:.0f} ms, base at rest "
         f"{1000 * stop_delay:.0f} ms after the last command; link back after "
-        f"{back - restored:.2f} s, {len(resumed)} commands since (v up to "
-        f"{max(c['v'] for c in resumed):.2f}), {len(moving_after)} moving states since"
+        f"{back - restored:.2f} s; then {len(held)} holds over "
+        f"{engaged['recv_wall'] - back:.1f} s (max |v| at the robot "
+        f"{max(abs(s['base_v']) for s in quiet):.3f}) until the fresh engagement"
     )
     assert trip_delay <= WATCHDOG_S + TICK_S + STATE_PERIOD_S + SCHEDULING_S
     assert stop_delay <= WATCHDOG_S + TICK_S + STATE_PERIOD_S + SCHEDULING_S
-    assert resumed and max(c["v"] for c in resumed) > DRIVING_V  # the daemon drives on
-    auth_rule(not moving_after, "after the link returned the base moved without re-engagement")
+    assert any(s["watchdog"] == "TRIPPED" or s["awaiting_zero"] for s in first_back)
+    assert held and all(c["v"] == 0.0 for c in held)  # the clutch released, fist still held
+    assert engaged["recv_wall"] - back > 2.0  # the trace's fist was held for seconds more
+    assert quiet and all(abs(s["base_v"]) < AT_REST for s in quiet)
+    # the daemon's zero re-armed the robot (fed, no longer awaiting zero) before the drive:
+    # the held command was never resumed, and the fresh one needed no further outage rule
+    rearmed = [s for s in quiet if s["watchdog"] == "OK" and not s["awaiting_zero"]]
+    assert rearmed and rearmed[0]["recv_wall"] < engaged["recv_wall"] - 1.0
+    assert any(m["subsystems"] == 0 for m in released)  # the operator let go in between
 
 
 def test_router_restart_both_sides_reconnect_and_nothing_is_applied_twice(zchain, long_drive_trace):
+    zchain.use_key()
     router = zchain.start_router()
     bus = start_robot(zchain, "husky_vx300", "r1", "--view-rate", "0")
     zchain.start_daemon_on("r1", long_drive_trace, "husky_vx300")
@@ -289,13 +302,15 @@ def test_router_restart_both_sides_reconnect_and_nothing_is_applied_twice(zchain
         )
 
     zchain.wait_for(bus, both_back, 10, "commands and states through the new router")
-    time.sleep(1.0)
+    time.sleep(2.0)
     records = read_jsonl(bus)
     first_cmd = after(of_type(records, "BaseVelocity"), up)[0]["recv_wall"] - up
     first_state = after(states_of(records), up)[0]["recv_wall"] - up
+    back = after(states_of(records), up + first_state)
     print(
         f"\nHIL zenoh router restart: down {up - killed:.2f} s; commands back "
-        f"{first_cmd:.2f} s and robot state back {first_state:.2f} s after it was up"
+        f"{first_cmd:.2f} s and robot state back {first_state:.2f} s after it was up; then "
+        f"max |v| {max(abs(s['base_v']) for s in back):.3f} (the fist still held)"
     )
     assert first_cmd <= RECONNECT_S and first_state <= RECONNECT_S
     for kind in ("BaseVelocity", "Gripper", "ModeState", "Heartbeat", "RobotState"):
@@ -303,7 +318,11 @@ def test_router_restart_both_sides_reconnect_and_nothing_is_applied_twice(zchain
         assert all(b > a for a, b in itertools.pairwise(seqs)), kind  # no repeats, in order
     last = states_of(records)[-1]
     assert last["rejected"]["stale_counter"] == 0  # nothing arrived twice at the robot
-    assert last["watchdog"] == "OK"
+    assert last["watchdog"] == "OK"  # the daemon's holds feed it again, through the new router
+    # the held fist does not resume the drive: the daemon released its clutch and the
+    # robot waited for a zero after its watchdog trip
+    assert all(abs(s["base_v"]) < AT_REST for s in back)
+    assert last["lease_holder"] != 0 and not last["awaiting_zero"]
 
 
 def test_gesture_router_refuses_bad_flags_in_one_line(netns):

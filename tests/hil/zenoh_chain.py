@@ -104,6 +104,46 @@ class ZenohChain(Chain):
         self.wire_args = self.zenoh_args(robot_name, member="board-01")
         return self.start_recorder(name=name)
 
+    def start_robot_on(self, name: str = "r1", robot: str = "husky_vx300", *extra: str) -> Path:
+        """A bus recorder and a gesture-sim on robot `name`; returns the recording once the
+        first RobotState is in it."""
+        bus = self.start_recorder_on(name, name=f"bus_{name}")
+        self.start_sim_on(name, robot, *extra, name=f"sim_{name}")
+        self.wait_robot_state(bus)
+        return bus
+
+    def sim(self, name: str = "r1") -> Process:
+        return next(p for p in reversed(self.processes) if p.name == f"sim_{name}")
+
+    def start_script_on(self, robot_name: str, name: str, script: dict, **kwargs):
+        """A tests.support.script_sender on robot `robot_name` (see Chain.start_script)."""
+        self.wire_args = self.zenoh_args(robot_name, member="board-01")
+        return self.start_script(name, script, **kwargs)
+
+    def start_capture_on(self, robot_name: str, path: Path, name: str = "capture") -> Process:
+        """Raw Zenoh traffic of one robot into `path` (tests.support.zenoh_capture)."""
+        argv = [sys.executable, "-m", "tests.support.zenoh_capture", "record", str(path)]
+        process = self.start(name, [*argv, *self.zenoh_args(robot_name, "board-01")[2:]])
+        self.wait_log(process, "recording", 20)
+        return process
+
+    def start_replay_on(
+        self, robot_name: str, path: Path, speed: float = 1.0, name: str = "replay"
+    ) -> Process:
+        argv = [sys.executable, "-m", "tests.support.zenoh_capture", "replay", str(path)]
+        argv += ["--speed", str(speed), *self.zenoh_args(robot_name, "board-01")[2:]]
+        return self.start(name, argv)
+
+    def robots(self) -> list[list[str]]:
+        """`gesture-daemon robots` on this router: [name, profile, lease holder] rows."""
+        listing = self.netns.run(
+            [str(VENV_BIN / "gesture-daemon"), "robots", *self.zenoh_args("ops", "board-01")[2:]],
+            capture_output=True,
+            text=True,
+        )
+        assert listing.returncode == 0, listing.stderr
+        return [line.split() for line in listing.stdout.splitlines()[1:]]
+
     def start_relay(self, delay_ms: float = 0, jitter_ms: float = 0, seed: int = 1) -> Relay:
         argv = [
             sys.executable, "-m", "tests.support.impair",

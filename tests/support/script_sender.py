@@ -288,6 +288,8 @@ def main(argv: Iterable[str] | None = None) -> int:
         transport.subscribe(recorder, (M.RobotState,))
         sniffer = None
         if args.sniff_nonce:
+            from gesture_teleop.protocol.transports import zenoh_options
+
             from tests.support.sniffer import NonceSniffer
 
             sniffer = NonceSniffer(
@@ -295,6 +297,7 @@ def main(argv: Iterable[str] | None = None) -> int:
                 lcm_url=args.lcm_url,
                 can_channel=args.can_channel,
                 prefix=args.channel_prefix,
+                zenoh_options=zenoh_options(args),
             )
         if args.wait_state > 0:
             deadline = time.monotonic() + args.wait_state

@@ -15,9 +15,18 @@ from gesture_teleop.protocol.messages import RobotState
 
 
 class NonceSniffer:
-    def __init__(self, transport: str, *, lcm_url: str | None, can_channel: str, prefix: str):
+    def __init__(
+        self,
+        transport: str,
+        *,
+        lcm_url: str | None,
+        can_channel: str,
+        prefix: str,
+        zenoh_options: dict | None = None,
+    ):
         self.nonce = 0
         self.heard = 0
+        self._fd: int | None = None
         if transport == "lcm":
             import lcm
             from gesture_teleop.protocol.lcm_codec import LcmCodec
@@ -52,9 +61,30 @@ class NonceSniffer:
 
             self._fd = self._bus.fileno()
             self._read = read
+        elif transport == "zenoh":  # anyone the router lets in reads gt/<robot>/robot_state
+            import zenoh
+            from gesture_teleop.protocol.lcm_codec import LcmCodec
+            from gesture_teleop.protocol.transports.zenoh_transport import (
+                MESSAGE_KEYS,
+                ZenohOptions,
+                robot_key,
+            )
+
+            options = ZenohOptions(**(zenoh_options or {}))
+            self._session = zenoh.open(options.build())
+
+            def on_sample(sample: zenoh.Sample) -> None:
+                self.nonce = LcmCodec.unpack(sample.payload.to_bytes(), RobotState).msg.nonce
+                self.heard += 1
+
+            self._subscriber = self._session.declare_subscriber(
+                robot_key(options.robot_name, MESSAGE_KEYS[RobotState]), on_sample
+            )
         else:
             raise ValueError(f"cannot sniff {transport}")
 
     def poll(self) -> None:
+        if self._fd is None:  # zenoh: its callback keeps the nonce current
+            return
         while select.select([self._fd], [], [], 0.0)[0]:
             self._read()
