@@ -16,6 +16,7 @@ import time
 
 import pytest
 
+from tests.hil import inputs
 from tests.hil.analysis import after, before, drive_of, fmt, states_of
 from tests.hil.chain import of_type, read_jsonl
 
@@ -26,6 +27,17 @@ AT_REST = 0.03
 WATCHDOG_S = 0.25
 SETTLE_S = 0.35  # watchdog (250 ms) + brake + a state period + scheduling
 STOP = {"type": "BaseVelocity"}
+
+
+@pytest.fixture(scope="session")
+def late_drive_trace(husky_reel, hil_dir):
+    """No hand for 6 s (the daemon takes the lease with holds), then the husky reel's left
+    fist (onset, moved up) held 20 s."""
+    _, truth = husky_reel
+    hold = inputs.hold_frame(truth, "left_fist", 2.5)
+    gone = round(3.9 * 30)
+    frames = [*[gone] * 180, *range(hold), *[hold] * 600]
+    return inputs.write_trace(truth, frames, hil_dir / "late_drive.jsonl")
 
 
 def seg(duration: float, *messages: dict, once: bool = False) -> dict:
@@ -95,17 +107,20 @@ def test_replay_of_captured_zenoh_traffic_moves_a_fresh_robot_0_m(zchain, regrip
 
 
 def test_a_second_daemon_on_the_robot_name_takes_over_only_after_the_holder_is_gone(
-    zchain, long_drive_trace, regrip_trace
+    zchain, late_drive_trace, regrip_trace
 ):
-    """Daemon A drives; daemon B starts on the same robot name, says "another operator has
-    control" and stands by (holds only, refused as not_holder). A is killed: B gets the
-    lease only after A was silent for the watchdog period, the robot stays stopped while B's
-    operator still holds the fist, and drives again only after B's fresh engagement."""
+    """Daemon A holds the lease; daemon B starts on the same robot name, says "another operator
+    has control" and stands by (holds only, refused as not_holder) while A drives. A is
+    killed mid-drive: B gets the lease only after A was silent for the watchdog period, the
+    robot stays stopped while B's operator still holds the fist, and drives again only after
+    B's fresh engagement."""
     zchain.use_key()
     zchain.start_router()
     bus = zchain.start_robot_on("r1", "husky_vx300", "--view-rate", "0")
-    a = zchain.start_daemon_on("r1", long_drive_trace, "husky_vx300", name="daemon_a")
-    zchain.wait_for(bus, is_driving, 60, "A driving", watch=[a])
+    a = zchain.start_daemon_on("r1", late_drive_trace, "husky_vx300", name="daemon_a")
+    zchain.wait_for(
+        bus, lambda r: any(s["lease_holder"] for s in states_of(r)), 30, "A's lease", watch=[a]
+    )
     a_session = session_of(a)
     listed_a = zchain.robots()
     b = zchain.start_daemon_on("r1", regrip_trace, "husky_vx300", name="daemon_b")
@@ -117,7 +132,15 @@ def test_a_second_daemon_on_the_robot_name_takes_over_only_after_the_holder_is_g
         watch=[a, b],
     )
     b_up = time.time()
-    time.sleep(3.0)
+    # A drives while B stands by; it is killed early in its drive: the floor scene's stand,
+    # 0.9 m ahead, leaves room for B's drive
+    zchain.wait_for(
+        bus,
+        lambda r: any(s["base_v"] > DRIVING_V for s in after(states_of(r), b_up)),
+        60,
+        "A driving",
+        watch=[a, b],
+    )
     killed = time.time()
     a.signal(signal.SIGKILL)
     a.popen.wait(timeout=5)

@@ -282,11 +282,11 @@ def main(argv: Iterable[str] | None = None) -> int:
         return 2
     transport = transport_from_args(args)
     out = open(record_path, "w") if record_path else None  # noqa: SIM115
+    sniffer = None
     try:
         # always listen: the nonce to echo comes from the latest RobotState
         recorder = StateRecorder(out or open("/dev/null", "w"))  # noqa: SIM115
         transport.subscribe(recorder, (M.RobotState,))
-        sniffer = None
         if args.sniff_nonce:
             from gesture_teleop.protocol.transports import zenoh_options
 
@@ -337,6 +337,8 @@ def main(argv: Iterable[str] | None = None) -> int:
             print(f"script_sender: sent {sent} messages", file=sys.stderr)
         return 0
     finally:
+        if sniffer is not None:
+            sniffer.close()
         transport.close()
         if out:
             out.close()

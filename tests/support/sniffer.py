@@ -78,10 +78,19 @@ class NonceSniffer:
                 self.heard += 1
 
             self._subscriber = self._session.declare_subscriber(
-                robot_key(options.robot_name, MESSAGE_KEYS[RobotState]), on_sample
+                robot_key(options.robot_name, MESSAGE_KEYS[RobotState]),
+                zenoh.handlers.Callback(on_sample, indirect=False),
             )
         else:
             raise ValueError(f"cannot sniff {transport}")
+
+    def close(self) -> None:
+        """Close the zenoh session (an open one keeps the process from exiting)."""
+        session = getattr(self, "_session", None)
+        if session is not None:
+            self._subscriber.undeclare()
+            session.close()
+            self._session = None
 
     def poll(self) -> None:
         if self._fd is None:  # zenoh: its callback keeps the nonce current
