@@ -86,12 +86,12 @@ def chain(netns, tmp_path, request):
 
 @pytest.fixture(scope="session")
 def regrip_trace(husky_reel, hil_dir) -> Path:
-    """The husky reel's left fist (onset, moved up) held 8 s, then no hand for 1 s, then a
+    """The husky reel's left fist (onset, moved up) held 6 s, then no hand for 1 s, then a
     fresh fist held 4 s: an operator who lets go and engages again."""
     _, truth = husky_reel
     hold = inputs.hold_frame(truth, "left_fist", 2.5)
     gone = round(3.9 * 30)
-    frames = [*range(hold), *[hold] * 240, *[gone] * 30, *range(hold), *[hold] * 120]
+    frames = [*range(hold), *[hold] * 180, *[gone] * 30, *range(hold), *[hold] * 120]
     return inputs.write_trace(truth, frames, hil_dir / "regrip_drive.jsonl")
 
 

@@ -66,13 +66,13 @@ def session_of(daemon) -> int:
     return int(re.search(r"this daemon's session is ([0-9a-f]+)", daemon.log())[1], 16)
 
 
-def test_replay_of_captured_zenoh_traffic_moves_a_fresh_robot_0_m(zchain, regrip_trace):
+def test_replay_of_captured_zenoh_traffic_moves_a_fresh_robot_0_m(zchain, short_drive_trace):
     zchain.use_key()
     zchain.start_router()
     bus = zchain.start_robot_on("r1", "husky_vx300", "--view-rate", "0")
     capture_path = zchain.dir / "capture.jsonl"
     capture = zchain.start_capture_on("r1", capture_path)
-    daemon = zchain.start_daemon_on("r1", regrip_trace, "husky_vx300")
+    daemon = zchain.start_daemon_on("r1", short_drive_trace, "husky_vx300")
     assert daemon.popen.wait(timeout=120) == 0, zchain.logs()
     time.sleep(0.5)
     assert capture.stop() == 0, capture.log()
