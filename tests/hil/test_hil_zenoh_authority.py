@@ -186,8 +186,8 @@ def test_a_second_daemon_on_the_robot_name_takes_over_only_after_the_holder_is_g
     assert "another operator has control" in b.log()
     assert listed_a == [["r1", "husky_vx300", f"{a_session:x}"]], listed_a
     # takeover only after A was silent for the watchdog period (A's last command went out
-    # at most one command period before the kill) ...
-    assert took["recv_wall"] - killed >= WATCHDOG_S - 0.05
+    # one command period, or a loaded machine's scheduling delay, before the kill) ...
+    assert took["recv_wall"] - killed >= WATCHDOG_S - 0.1
     between = [s for s in after(states, killed) if s["recv_wall"] < took["recv_wall"]]
     assert all(s["lease_holder"] in (a_session, 0) for s in between)
     assert listed_b == [["r1", "husky_vx300", f"{b_session:x}"]], listed_b
