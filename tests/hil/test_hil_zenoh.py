@@ -263,7 +263,8 @@ def test_link_cut_mid_drive_stops_the_base_until_a_fresh_engagement(zchain, regr
     released = [
         m for m in of_type(records, "ModeState") if back < m["recv_wall"] < engaged["recv_wall"]
     ]
-    first_back = after(states_of(records), restored)[:3]
+    first_cmd_back = after(commands, restored)[0]["recv_wall"]
+    outage = [s for s in states_of(records) if cut + 0.4 <= s["recv_wall"] < first_cmd_back]
     print(
         f"\nHIL zenoh link cut: watchdog tripped {1000 * trip_delay:.0f} ms, base at rest "
         f"{1000 * stop_delay:.0f} ms after the last command; link back after "
@@ -273,7 +274,10 @@ def test_link_cut_mid_drive_stops_the_base_until_a_fresh_engagement(zchain, regr
     )
     assert trip_delay <= WATCHDOG_S + TICK_S + STATE_PERIOD_S + SCHEDULING_S
     assert stop_delay <= WATCHDOG_S + TICK_S + STATE_PERIOD_S + SCHEDULING_S
-    assert any(s["watchdog"] == "TRIPPED" or s["awaiting_zero"] for s in first_back)
+    # cut off, the robot tripped, freed the lease and waits for a zero before any motion
+    assert outage and all(
+        s["watchdog"] == "TRIPPED" and s["awaiting_zero"] and not s["lease_holder"] for s in outage
+    )
     assert held and all(c["v"] == 0.0 for c in held)  # the clutch released, fist still held
     assert engaged["recv_wall"] - back > 2.0  # the trace's fist was held for seconds more
     assert quiet and all(abs(s["base_v"]) < AT_REST for s in quiet)
