@@ -5,7 +5,7 @@
 
 Everything runs on this machine in one invocation, as separate processes on one LCM udpm
 bus (a private network namespace as root; the host with ttl=0 otherwise), recorded by
-demo/bus_recorder.py:
+gesture_teleop.tools.bus_recorder:
 
 1. **Overhead ratio.** Input: the first N frames of the real video
    videos/dex_retargeting/human_hand_video.mp4, resized to 640x480 and made two-handed
@@ -183,8 +183,8 @@ class Run:
         self.dir.mkdir(parents=True)
         self.path = self.dir / "bus.jsonl"
         self.recorder = bus.start(
-            [sys.executable, str(ROOT / "demo/bus_recorder.py"), "--lcm-url", bus.lcm_url,
-             "--out", str(self.path)],
+            [sys.executable, "-m", "gesture_teleop.tools.bus_recorder", "--lcm-url",
+             bus.lcm_url, "--out", str(self.path)],
             self.dir / "recorder.log",
         )  # fmt: skip
         self.tail = Tail(self.path)
@@ -333,9 +333,9 @@ def paced_repeats(bus: Bus, work: Path, video: Path, repeats: int) -> int:
 
 def reel_onsets(bus: Bus, work: Path, *extra: str) -> dict:
     """husky_drive reel, paced: gesture onset (ground truth) -> first command showing it."""
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
 
-    reel = ensure_reel("husky_drive")
+    reel = ensure_reel("husky_drive", data_dir=DATA)
     truth = read_truth(reel.truth)
     starts: dict[str, float] = {}
     for segment in truth.segments:
@@ -386,11 +386,11 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
       the menu; the quit does not depend on it): the two open palms' onset -> the first
       ModeState MENU after ACTIVE.
     """
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
 
     model = ("--model-variant", variant)
     starts: dict[str, float] = {}
-    reel = ensure_reel("switches")
+    reel = ensure_reel("switches", data_dir=DATA)
     for segment in read_truth(reel.truth).segments:
         starts[segment.track] = min(starts.get(segment.track, math.inf), segment.start)
     run = Run(bus, work, f"switches_{variant}")
@@ -420,7 +420,7 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
     stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
     result["switches_fps"] = len(frame_latencies(groups, stamps[0])) / (stamps[-1] / 1e6 - t0)
 
-    menu = ensure_reel("stretch_menu")
+    menu = ensure_reel("stretch_menu", data_dir=DATA)
     palms = min(s.start for s in read_truth(menu.truth).segments if s.track == "left_palm")
     run = Run(bus, work, f"quit_{variant}")
     run.start_endpoint("stretch")
@@ -476,9 +476,9 @@ def switch_rows(results: dict[str, dict]) -> list[tuple[str, str, str]]:
 
 def deadman(bus: Bus, work: Path, kill_at_s: float = 2.6) -> dict:
     """kill -9 the daemon while the reel drives the base; time until the base stands."""
-    from gesture_teleop.daemon.reels import ensure_reel
+    from gesture_teleop.tools.reels import ensure_reel
 
-    reel = ensure_reel("husky_drive")
+    reel = ensure_reel("husky_drive", data_dir=DATA)
     run = Run(bus, work, "deadman")
     run.start_endpoint()
     run.start_daemon(Path(reel.video))

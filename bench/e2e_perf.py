@@ -28,6 +28,7 @@ Each is a function called from e2e.main() (``perf_runs``) and turned into table 
 from __future__ import annotations
 
 import math
+import os
 import re
 import statistics
 import threading
@@ -37,6 +38,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("GESTURE_TELEOP_DATA") or ROOT.parent / "shared" / "data")
 REEL = "second_hand"
 BUDGET_MS = 100.0
 
@@ -50,9 +53,9 @@ def median(values) -> float:
 
 
 def _reel_frames() -> tuple[list[np.ndarray], list[int], float]:
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
 
-    built = ensure_reel(REEL)
+    built = ensure_reel(REEL, data_dir=DATA)
     truth = read_truth(built.truth)
     capture = cv2.VideoCapture(str(built.video))
     frames = []

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from gesture_teleop.protocol.fuzz import fuzz_can, fuzz_lcm
+from gesture_teleop.tools.fuzz import fuzz_can, fuzz_lcm
 
 
 def main() -> int:

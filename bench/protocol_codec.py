@@ -30,7 +30,7 @@ from gesture_teleop.protocol.can_codec import CanCodec, CycleReceiver, auth_spec
 from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.lcm_codec import LcmCodec
 from gesture_teleop.protocol.messages import RobotState
-from gesture_teleop.protocol.roundtrip import sample_messages
+from gesture_teleop.tools.roundtrip import sample_messages
 
 TARGET_US = 20.0
 MAC_TARGET_US = 5.0

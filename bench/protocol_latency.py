@@ -30,7 +30,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-TOOL = [sys.executable, "-m", "gesture_teleop.protocol.roundtrip"]
+TOOL = [sys.executable, "-m", "gesture_teleop.tools.roundtrip"]
 ROUTER_PORT = 7447
 PEER_PORT = 7450
 

@@ -6,7 +6,7 @@ much a normal start prints.
 A camera-like source: tests/support/mjpeg_server.py serves the two-hand 640x480 frames
 (bench/e2e.py's clip) as MJPEG over HTTP at 30 fps, as an IP camera does. The real
 ``gesture-daemon run --source http://.../stream.mjpg`` publishes on LCM; a
-demo/bus_recorder.py process records every message and a NotifyListener stands in for
+gesture_teleop.tools.bus_recorder process records every message and a NotifyListener stands in for
 systemd's $NOTIFY_SOCKET. All of it in a private network namespace (root; TCP and
 multicast stay inside it).
 
@@ -48,7 +48,7 @@ def start_once(ns, video: Path, work: Path, pycache: Path, *extra: str) -> dict:
     sock = work / f"notify-{time.monotonic_ns()}.sock"
     listener = NotifyListener(sock)
     bus = work / f"bus-{time.monotonic_ns()}.jsonl"
-    recorder = ns.popen([sys.executable, str(ROOT / "demo/bus_recorder.py"), "--lcm-url",
+    recorder = ns.popen([sys.executable, "-m", "gesture_teleop.tools.bus_recorder", "--lcm-url",
                          LCM_URL, "--out", str(bus)], cwd=ROOT, stdout=subprocess.PIPE,
                         stderr=subprocess.DEVNULL, text=True)  # fmt: skip
     assert recorder.stdout is not None

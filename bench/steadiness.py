@@ -3,7 +3,7 @@
 Runs the daemon's own chain per frame (MediaPipe hand landmarker in VIDEO mode, the
 gesture classifier, the per-hand debouncer with its default settings) on
 
-- the ``steady_hold`` reel (daemon/reels/scripts/steady_hold.toml: OpenPalm, ClosedFist,
+- the ``steady_hold`` reel (tools/reels/scripts/steady_hold.toml: OpenPalm, ClosedFist,
   PointingUp and three real ThumbUp hands with the curled fingers (knuckles) to the
   camera, 5 s each with drift and tilt): per track, the share of its frames (after the
   first 0.3 s) whose debounced gesture is the track's, target >= 95 %;
@@ -102,11 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variants", default="full,lite")
     parser.add_argument("--data", type=Path, default=None)
     args = parser.parse_args(argv)
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
     from gesture_teleop.training.sources import data_dir, photo_person
 
     data = args.data or data_dir()
-    reel = ensure_reel("steady_hold")
+    reel = ensure_reel("steady_hold", data_dir=data)
     truth = read_truth(reel.truth)
     shipped = GestureClassifier.load(args.weights)
     classifiers = {"shipped": shipped}

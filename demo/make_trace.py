@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.tracegen import HandSpec, Trace, blend
+from gesture_teleop.tools.tracegen import HandSpec, Trace, blend
 
 TRACE_PATH = Path(__file__).resolve().parent / "husky_drive_trace.jsonl"
 ASPECT = 640 / 480

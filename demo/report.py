@@ -1,6 +1,6 @@
 """The demo's outputs from one recorded run: plot PNG, preview GIF, text summary.
 
-Input is what demo/bus_recorder.py wrote (every bus message with its receive time, plus
+Input is what gesture_teleop.tools.bus_recorder wrote (every bus message with its receive time, plus
 the daemon's preview status and frames). Times on the plots are seconds of the source:
 the daemon stamps every command with its frame's capture (due) time, so t = 0 is the
 first frame.

@@ -19,7 +19,7 @@ import time
 import uuid
 
 ROUNDS = 25
-TOOL = [sys.executable, "-m", "gesture_teleop.protocol.roundtrip"]
+TOOL = [sys.executable, "-m", "gesture_teleop.tools.roundtrip"]
 LCM_FLAGS = ["--transport", "lcm", "--lcm-url", "udpm://239.255.76.67:7667?ttl=0"]
 CAN_FLAGS = ["--transport", "can", "--can-interface", "udp_multicast"]
 
@@ -46,7 +46,7 @@ class Namespace:
 
 def exchange(label: str, flags: list[str], wrap) -> bool:
     from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES
-    from gesture_teleop.protocol.roundtrip import sample_messages
+    from gesture_teleop.tools.roundtrip import sample_messages
 
     expected = [[type(m).__name__, m.seq] for m in sample_messages(ROUNDS, 0)]
     start = time.monotonic()

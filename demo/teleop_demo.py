@@ -3,7 +3,7 @@
 For each scenario it starts, on one private bus:
 
 * `gesture-sim` (the endpoint, realtime, headless snapshots on SIGUSR1),
-* a bus recorder (demo/bus_recorder.py: every message, plus the daemon's preview),
+* a bus recorder (gesture_teleop.tools.bus_recorder: every message, plus the daemon's preview),
 * `gesture-daemon run` on the scenario's input (paced at its own frame rate, or every frame
   as fast as it can for the hands + pose stretch profile),
 
@@ -247,7 +247,7 @@ def scenarios(data_dir: Path | None, with_kinova: bool, work: Path) -> list[Scen
             *tray,
         ]
     os.environ.setdefault("GESTURE_TELEOP_DATA", str(data_dir))
-    from gesture_teleop.daemon.reels import ensure_reel
+    from gesture_teleop.tools.reels import ensure_reel
 
     reel = ensure_reel("husky_drive")
     menu = ensure_reel("stretch_menu")
@@ -323,7 +323,7 @@ def run_scenario(bus: Bus, scenario: Scenario, out: Path, record: bool = True) -
     python = sys.executable
 
     recorder = bus.start(
-        [python, str(HERE / "bus_recorder.py"), "--lcm-url", bus.lcm_url, "--out", str(bus_path),
+        [python, "-m", "gesture_teleop.tools.bus_recorder", *lcm, "--out", str(bus_path),
          "--preview", preview, "--frames-dir", str(frames_dir), "--preview-hz", "10"],
         work / "recorder.log",
     )  # fmt: skip

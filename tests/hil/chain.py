@@ -159,7 +159,13 @@ class Chain:
 
     def start_recorder(self, name: str = "bus", duration: float = 120.0) -> Path:
         out = self.dir / f"{name}.jsonl"
-        argv = [sys.executable, "-m", "tests.hil.bus_recorder", *self.wire_args, *self._key_args()]
+        argv = [
+            sys.executable,
+            "-m",
+            "gesture_teleop.tools.bus_recorder",
+            *self.wire_args,
+            *self._key_args(),
+        ]
         self.start(f"{name}_recorder", [*argv, "--out", str(out), "--duration", str(duration)])
         return out
 

@@ -28,13 +28,13 @@ def models():
 
 
 @pytest.fixture(scope="session")
-def husky_reel(hil_dir) -> tuple[Path, Path]:
-    return inputs.build_reel("husky_drive", hil_dir)
+def husky_reel(hil_dir, shared_data) -> tuple[Path, Path]:
+    return inputs.build_reel("husky_drive", hil_dir, shared_data)
 
 
 @pytest.fixture(scope="session")
-def stretch_reel(hil_dir) -> tuple[Path, Path]:
-    return inputs.build_reel("stretch_menu", hil_dir)
+def stretch_reel(hil_dir, shared_data) -> tuple[Path, Path]:
+    return inputs.build_reel("stretch_menu", hil_dir, shared_data)
 
 
 @pytest.fixture(scope="session")

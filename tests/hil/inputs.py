@@ -26,10 +26,12 @@ FINGER_CHAINS = (
 )
 
 
-def build_reel(name: str, out_dir: Path) -> tuple[Path, Path]:
-    """Build a committed reel script with the project's builder; (video, truth sidecar)."""
+def build_reel(name: str, out_dir: Path, data: Path) -> tuple[Path, Path]:
+    """Build a committed reel script with the project's builder from the photos in ``data``
+    (the shared data folder); (video, truth sidecar)."""
     video = out_dir / f"{name}.avi"
-    cmd = [sys.executable, "-m", "gesture_teleop.daemon.reels", "build", name, "--out", str(video)]
+    cmd = [sys.executable, "-m", "gesture_teleop.tools.reels", "build", name, "--out", str(video),
+           "--data", str(data)]  # fmt: skip
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, f"reel build {name} failed: {proc.stdout}{proc.stderr}"
     truth = video.with_suffix(".truth.json")
@@ -41,7 +43,7 @@ def write_trace(truth_path: Path, frame_indices: Iterable[int], out: Path) -> Pa
     """A landmark trace (daemon ``--source X.jsonl``) of the given ground-truth frames of a
     reel, re-timed at the reel's fps: every hand with the operator's handedness and the 21
     image landmarks MediaPipe found on the source photo, moved as the reel moved it."""
-    from gesture_teleop.daemon.reels import read_truth
+    from gesture_teleop.tools.reels import read_truth
 
     truth = read_truth(truth_path)
     fps = float(truth.fps)
@@ -63,7 +65,7 @@ def write_trace(truth_path: Path, frame_indices: Iterable[int], out: Path) -> Pa
 
 def hold_frame(truth_path: Path, track: str, at_s: float) -> int:
     """Index of the truth frame at ``at_s`` seconds, checked to show ``track`` holding still."""
-    from gesture_teleop.daemon.reels import read_truth
+    from gesture_teleop.tools.reels import read_truth
 
     truth = read_truth(truth_path)
     index = round(at_s * truth.fps)

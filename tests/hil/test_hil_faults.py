@@ -148,7 +148,7 @@ def run_short_drive(chain: Chain, trace, name: str, flood_rate: float = 0.0) -> 
     flood = None
     if flood_rate:
         chain.wait_for(bus, lambda r: bool(of_type(r, "BaseVelocity")), 60, "commands")
-        argv = [sys.executable, "-m", "gesture_teleop.protocol.flood", *chain.wire_args]
+        argv = [sys.executable, "-m", "gesture_teleop.tools.flood", *chain.wire_args]
         flood = chain.start(
             f"flood_{name}", [*argv, "--duration", "7", "--rate", str(flood_rate), "--seed", "7"]
         )

@@ -4,13 +4,13 @@ What runs on a board is `protocol`, `common`, `daemon` and `sim_endpoint` (and `
 a site or cloud host); training code
 (`gesture_teleop.training`) and dev tools are not. The rules:
 
-1. `protocol` imports nothing else of this project (it is the wire contract).
+1. `protocol` (the wire contract) imports nothing else of this project but `common`.
 2. `common` imports nothing else of this project (both programs share it).
 3. `sim_endpoint` (the robot's stand-in) never imports `daemon`, and `daemon` never imports
    `sim_endpoint` (so the daemon runs without the `sim` extra, i.e. without PyBullet).
-4. No runtime module imports `gesture_teleop.training` or a dev tool: `gesture_teleop.tools`
-   and the tools that still live inside runtime packages until the layout clean-up
-   (`TOOL_MODULES`). The tool modules themselves are not runtime and are not checked.
+4. No runtime module imports `gesture_teleop.training` or the dev tools,
+   `gesture_teleop.tools` (tools/: its own distribution, which a board never installs).
+   Training and the tools themselves are not runtime and are not checked.
    The one exception: a module under `gesture_teleop.daemon.commands` may import
    `gesture_teleop.training` *inside a function* (a subcommand such as `train` or `enrol`
    loads it only when it runs); never at module level, so `gesture-daemon run` never loads it.
@@ -39,14 +39,6 @@ RUNTIME = (
 )
 TRAINING = "gesture_teleop.training"
 TOOLS = "gesture_teleop.tools"
-TOOL_MODULES = (
-    TOOLS,
-    "gesture_teleop.daemon.reels",
-    "gesture_teleop.daemon.tracegen",
-    "gesture_teleop.protocol.fuzz",
-    "gesture_teleop.protocol.flood",
-    "gesture_teleop.protocol.roundtrip",
-)
 LAZY_TRAINING_OK = "gesture_teleop.daemon.commands"
 ALL_PACKAGES = (*RUNTIME, TRAINING, TOOLS)
 
@@ -163,9 +155,7 @@ def references(files: dict[str, Path]) -> list[Reference]:
 
 
 def is_runtime(module: str) -> bool:
-    return any(within(module, p) for p in RUNTIME) and not any(
-        within(module, t) for t in TOOL_MODULES
-    )
+    return any(within(module, p) for p in RUNTIME)
 
 
 def violations(refs: list[Reference]) -> list[str]:
@@ -175,15 +165,16 @@ def violations(refs: list[Reference]) -> list[str]:
         src, dst = ref.importer, ref.target
         if not is_runtime(src):
             continue
-        if any(within(dst, tool) for tool in TOOL_MODULES):
+        if within(dst, TOOLS):
             out.append(f"rule 4, runtime never imports dev tools: {ref}")
         if within(dst, TRAINING) and not (within(src, LAZY_TRAINING_OK) and ref.in_function):
             out.append(f"rule 4, runtime never imports training: {ref}")
         if within(dst, ".".join(src.split(".")[:2])):
             continue  # inside its own top-level package
-        for package in ("gesture_teleop.protocol", "gesture_teleop.common"):
-            if within(src, package):
-                out.append(f"rule 1/2, {package} imports nothing else of the project: {ref}")
+        if within(src, "gesture_teleop.protocol") and not within(dst, "gesture_teleop.common"):
+            out.append(f"rule 1, protocol imports nothing of the project but common: {ref}")
+        if within(src, "gesture_teleop.common"):
+            out.append(f"rule 2, common imports nothing else of the project: {ref}")
         if within(src, "gesture_teleop.sim_endpoint") and within(dst, "gesture_teleop.daemon"):
             out.append(f"rule 3, the endpoint never imports the daemon: {ref}")
         if within(src, "gesture_teleop.daemon") and within(dst, "gesture_teleop.sim_endpoint"):

@@ -45,31 +45,32 @@ def test_the_endpoint_runs_with_the_daemon_unimportable() -> None:
 
 
 def test_importing_the_runtime_never_loads_training_or_tools() -> None:
-    loaded = rules.loaded_by_importing(sys.executable, rules.RUNTIME, rules.TOOL_MODULES)
+    loaded = rules.loaded_by_importing(sys.executable, rules.RUNTIME, ())
     assert "gesture_teleop.daemon.commands.train" in loaded
-    forbidden = (rules.TRAINING, *rules.TOOL_MODULES)
+    forbidden = (rules.TRAINING, rules.TOOLS)
     assert [m for m in loaded if any(rules.within(m, f) for f in forbidden)] == []
 
 
 FAKE = {
     "protocol/__init__.py": "",
-    "protocol/codec.py": "from gesture_teleop.common import notify\n",
-    "protocol/fuzz.py": "import gesture_teleop.daemon\n",  # a tool: not checked
+    "protocol/codec.py": "from gesture_teleop.common import notify\nimport gesture_teleop.daemon\n",
     "common/__init__.py": "",
-    "common/notify.py": "import os\n",
+    "common/notify.py": "import os\nfrom gesture_teleop.protocol import codec\n",
     "daemon/__init__.py": "",
     "daemon/service.py": "from ..common import notify\nfrom .loop import x\n",
-    "daemon/loop.py": "def f():\n    from gesture_teleop.daemon.reels import clips\n",
+    "daemon/loop.py": "def f():\n    from gesture_teleop.tools.reels import clips\n",
     "daemon/feeds.py": "from gesture_teleop.training import datasets\n",
     "daemon/robots.py": "ROBOTS = {'x': 'gesture_teleop.sim_endpoint.robots:R'}\n",
     "daemon/commands/__init__.py": "",
     "daemon/commands/train.py": "def run():\n    from gesture_teleop.training import train\n",
     "daemon/commands/enrol.py": "import gesture_teleop.training.enrol\n",
-    "daemon/reels/__init__.py": "import gesture_teleop.training\n",  # a tool: not checked
     "sim_endpoint/__init__.py": "",
     "sim_endpoint/cli.py": "def main():\n    from ..daemon import systemd\n",
     "sim_endpoint/robots.py": "R = 1\n",
     "training/__init__.py": "import gesture_teleop.daemon\n",
+    "tools/__init__.py": "",
+    "tools/fuzz.py": "import gesture_teleop.daemon\n",  # a tool: not checked
+    "tools/reels/__init__.py": "import gesture_teleop.training\n",  # a tool: not checked
 }
 
 
@@ -80,15 +81,16 @@ def test_the_scan_catches_each_rule(tmp_path: Path) -> None:
         path.write_text(text)
     packages = {
         f"gesture_teleop.{p}": tmp_path / p
-        for p in ("protocol", "common", "daemon", "sim_endpoint", "training")
+        for p in ("protocol", "common", "daemon", "sim_endpoint", "training", "tools")
     }
     broken = rules.violations(rules.references(rules.module_files(packages)))
     g = "gesture_teleop"
     expected = [
-        ("rule 1/2", f"{g}.protocol.codec:1 imports {g}.common.notify"),
+        ("rule 1, protocol", f"{g}.protocol.codec:2 imports {g}.daemon"),
+        ("rule 2, common", f"{g}.common.notify:2 imports {g}.protocol.codec"),
         ("rule 3, the daemon", f"{g}.daemon.robots:1 imports {g}.sim_endpoint.robots"),
         ("rule 3, the endpoint", f"{g}.sim_endpoint.cli:2 imports {g}.daemon"),
-        ("rule 4, runtime never imports dev tools", f"{g}.daemon.loop:2 imports {g}.daemon.reels"),
+        ("rule 4, runtime never imports dev tools", f"{g}.daemon.loop:2 imports {g}.tools.reels"),
         ("rule 4, runtime never imports training", f"{g}.daemon.feeds:1 imports {g}.training"),
         (
             "rule 4, runtime never imports training",

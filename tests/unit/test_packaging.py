@@ -7,18 +7,36 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_every_package_folder_is_listed_in_pyproject() -> None:
-    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+@pytest.mark.parametrize("project", [ROOT, ROOT / "tools"], ids=["gesture-teleop", "tools"])
+def test_every_package_folder_is_listed_in_pyproject(project: Path) -> None:
+    config = tomllib.loads((project / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(config["packages"])
     found = set()
     for prefix, folder in config["package-dir"].items():
-        for init in (ROOT / folder).rglob("__init__.py"):
-            rel = init.parent.relative_to(ROOT / folder).parts
+        for init in (project / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(project / folder).parts
             found.add(".".join((prefix, *rel)))
     assert found == listed, f"unlisted: {sorted(found - listed)}, stale: {sorted(listed - found)}"
+
+
+def test_the_dev_tools_are_their_own_distribution_in_the_dev_group_only() -> None:
+    """The board's wheel (the root project) never lists gesture_teleop.tools, and only the
+    dev group (which deploy/install.sh leaves out with --no-dev) depends on it."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    packages = project["tool"]["setuptools"]["packages"]
+    assert not [p for p in packages if p.startswith("gesture_teleop.tools")]
+    assert "tools" not in project["tool"]["setuptools"]["package-dir"].values()
+    runtime = [*project["project"]["dependencies"]]
+    for extra in project["project"]["optional-dependencies"].values():
+        runtime += extra
+    assert not [r for r in runtime if "gesture-teleop-tools" in r]
+    assert "gesture-teleop-tools" in project["dependency-groups"]["dev"]
+    assert project["tool"]["uv"]["workspace"]["members"] == ["tools"]
 
 
 def test_installed_names_are_namespaced(tmp_path: Path) -> None:

@@ -58,8 +58,8 @@ def _enrol(*args: str, xdg: Path) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def reel(tmp_path_factory, shared_data: Path) -> Path:
-    from gesture_teleop.daemon.reels.builder import build_reel
-    from gesture_teleop.daemon.reels.script import load_script
+    from gesture_teleop.tools.reels.builder import build_reel
+    from gesture_teleop.tools.reels.script import load_script
 
     folder = tmp_path_factory.mktemp("reel")
     script = folder / "enrol_tiny.toml"

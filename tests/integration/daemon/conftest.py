@@ -18,8 +18,8 @@ from pathlib import Path
 import lcm
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
 from gesture_teleop.protocol.lcm_codec import LcmCodec
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 from tests.support.notify import NotifyListener
 

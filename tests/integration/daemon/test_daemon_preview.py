@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 from PIL import Image
 
 CHROMIUM = shutil.which("chromium")

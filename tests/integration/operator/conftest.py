@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from gesture_teleop.daemon.tracegen import Trace
+from gesture_teleop.tools.tracegen import Trace
 
 from tests.support.daemon_trace import camera_x, run_trace
 

@@ -10,7 +10,7 @@ import pytest
 from gesture_teleop.daemon.perception.types import Gesture as G
 from gesture_teleop.daemon.policy import load_profile_config
 from gesture_teleop.daemon.policy.profiles.husky_vx300 import fk_wrist
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 from tests.integration.operator.conftest import FACINGS, at, mirror_trace
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture as G
 from gesture_teleop.daemon.policy import load_profile_config
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
 from gesture_teleop.protocol.messages import GripperAction, Subsystem, TeleopMode
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 from tests.integration.operator.conftest import at
 

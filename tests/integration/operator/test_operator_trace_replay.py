@@ -11,15 +11,15 @@ import numpy as np
 from gesture_teleop.daemon.config import CameraConfig, DaemonConfig, PerceptionConfig
 from gesture_teleop.daemon.perception.models import ensure_models
 from gesture_teleop.daemon.pipeline import build_perception
-from gesture_teleop.daemon.reels import ensure_reel
 from gesture_teleop.daemon.sources import TraceSource, TraceWriter, open_source
+from gesture_teleop.tools.reels import ensure_reel
 
 FRAMES = 60  # the switches reel: nothing, then the resting open palm, then the fist
 
 
 def test_live_and_replayed_frames_reach_the_policy_alike(tmp_path, shared_data):
     models = ensure_models(allow_fetch=False)
-    reel = ensure_reel("switches")
+    reel = ensure_reel("switches", data_dir=shared_data)
     traces = {}
     for facing in ("operator", "scene"):
         config = DaemonConfig(

@@ -188,7 +188,7 @@ def test_mediapipe_needs_matplotlib_but_not_sounddevice() -> None:
 def test_daemon_runs_mediapipe_without_what_it_leaves_out(shared_data: Path) -> None:
     blocked = (
         *("pybullet", "pybullet_data", "sounddevice", "cffi", "msgpack"),
-        *("gesture_teleop.sim_endpoint", import_rules.TRAINING, *import_rules.TOOL_MODULES),
+        *("gesture_teleop.sim_endpoint", import_rules.TRAINING, import_rules.TOOLS),
     )
     argv = ["classify", "--json", "--no-fetch", str(shared_data / IMAGE)]
     result, loaded = import_rules.run_blocked(

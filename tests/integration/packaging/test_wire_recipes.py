@@ -2,7 +2,7 @@
 namespace: `lcm-logger` records our LCM traffic (every event decodes with our types), and
 `python -m can.logger` records our CAN traffic in candump's log format, which
 `cantools decode $(gesture-daemon protocol path --dbc)` decodes. The traffic comes from a
-separate publisher process (protocol/roundtrip.py, every message type)."""
+separate publisher process (tools/roundtrip.py, every message type)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES
 
 BIN = Path(sys.executable).parent
 # paced: LCM over UDP may drop a burst under load (lcm-logger is one more reader)
-PUBLISH = [sys.executable, "-m", "gesture_teleop.protocol.roundtrip", "publish", "--rounds", "3",
+PUBLISH = [sys.executable, "-m", "gesture_teleop.tools.roundtrip", "publish", "--rounds", "3",
            "--interval", "0.01"]  # fmt: skip
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 pytestmark = pytest.mark.netns

@@ -24,10 +24,10 @@ BUDGET_MS = 100.0  # a new hand must be found within this (issue 17)
 
 
 @pytest.fixture(scope="module")
-def reel():
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+def reel(shared_data):
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
 
-    built = ensure_reel("second_hand")
+    built = ensure_reel("second_hand", data_dir=shared_data)
     truth = read_truth(built.truth)
     capture = cv2.VideoCapture(str(built.video))
     frames = []

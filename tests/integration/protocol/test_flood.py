@@ -9,11 +9,11 @@ import sys
 
 import pytest
 from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES
-from gesture_teleop.protocol.roundtrip import sample_messages
+from gesture_teleop.tools.roundtrip import sample_messages
 
 ROUNDS = 30
-TOOL = [sys.executable, "-m", "gesture_teleop.protocol.roundtrip"]
-FLOOD = [sys.executable, "-m", "gesture_teleop.protocol.flood"]
+TOOL = [sys.executable, "-m", "gesture_teleop.tools.roundtrip"]
+FLOOD = [sys.executable, "-m", "gesture_teleop.tools.flood"]
 TRANSPORTS = {
     "lcm-udpm": ["--transport", "lcm", "--lcm-url", "udpm://239.255.76.67:7667?ttl=0"],
     "can-udp_multicast": ["--transport", "can", "--can-interface", "udp_multicast"],

@@ -9,10 +9,10 @@ import sys
 
 import pytest
 from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES
-from gesture_teleop.protocol.roundtrip import sample_messages
+from gesture_teleop.tools.roundtrip import sample_messages
 
 ROUNDS = 20  # > 16: the CAN receiver unwraps the 4-bit counter into seq
-TOOL = [sys.executable, "-m", "gesture_teleop.protocol.roundtrip"]
+TOOL = [sys.executable, "-m", "gesture_teleop.tools.roundtrip"]
 
 TRANSPORTS = {
     "lcm-udpm": ["--transport", "lcm", "--lcm-url", "udpm://239.255.76.67:7667?ttl=0"],

@@ -18,9 +18,9 @@ import cv2
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.models import ensure_models
-from gesture_teleop.daemon.reels import build_reel, load_script, read_truth
-from gesture_teleop.daemon.reels.__main__ import main as reels_main
-from gesture_teleop.daemon.reels.check import check_reel
+from gesture_teleop.tools.reels import build_reel, load_script, read_truth
+from gesture_teleop.tools.reels.__main__ import main as reels_main
+from gesture_teleop.tools.reels.check import check_reel
 
 REELS = ("husky_drive", "stretch_menu")
 STRIDE = 4
@@ -138,7 +138,7 @@ def test_cli_builds_a_script_file_and_reports_errors(tmp_path, shared_data, caps
 
 
 def test_ensure_reel_caches_by_content(tmp_path, shared_data):
-    from gesture_teleop.daemon.reels import ensure_reel
+    from gesture_teleop.tools.reels import ensure_reel
 
     script = tmp_path / "one_palm.toml"
     script.write_text(CUSTOM_SCRIPT)

@@ -113,8 +113,8 @@ def test_lcm_view_beside_the_commands_costs_receivers_no_rejects(netns, tmp_path
     )
     try:
         recorder = netns.popen(
-            [sys.executable, "-m", "tests.hil.bus_recorder", "--transport", "lcm", "--lcm-url",
-             url, "--out", str(tmp_path / "bus.jsonl"), "--duration", "15"],
+            [sys.executable, "-m", "gesture_teleop.tools.bus_recorder", "--transport", "lcm",
+             "--lcm-url", url, "--out", str(tmp_path / "bus.jsonl"), "--duration", "15"],
             cwd=ROOT, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         count = netns.run(

@@ -9,7 +9,7 @@ from pathlib import Path
 from gesture_teleop.daemon.feeds import FastFeed, LiveFeed, LoopingSource, PacedFeed
 from gesture_teleop.daemon.perception.types import Gesture
 from gesture_teleop.daemon.sources import CorruptFrame, open_source
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 
 def test_missing_camera_retries_with_capped_backoff() -> None:

@@ -16,9 +16,9 @@ from gesture_teleop.daemon.pipeline import build_perception
 from gesture_teleop.daemon.policy import build_policy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.service import build_feed
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
 from gesture_teleop.protocol.messages import BaseVelocity, DaemonState, Heartbeat, ModeState
 from gesture_teleop.protocol.transports import open_transport
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,6 @@ from gesture_teleop.daemon.policy import build_policy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.robotlink import RobotLink
 from gesture_teleop.daemon.service import build_feed
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
 from gesture_teleop.protocol.authority import RobotAuthority
 from gesture_teleop.protocol.messages import (
     BaseVelocity,
@@ -27,6 +26,7 @@ from gesture_teleop.protocol.messages import (
     RobotState,
 )
 from gesture_teleop.protocol.transports import open_transport
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 
 class Clock:

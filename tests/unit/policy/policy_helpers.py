@@ -5,7 +5,7 @@ from __future__ import annotations
 from gesture_teleop.daemon.perception.types import Gesture, Observation
 from gesture_teleop.daemon.policy import build_policy
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 ASPECT = 640 / 480
 G = Gesture

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 from gesture_teleop.daemon.policy.profiles.husky_vx300 import fk_wrist
-from gesture_teleop.daemon.tracegen import Trace
 from gesture_teleop.protocol.messages import ArmMode, GripperAction, Subsystem, TeleopMode
+from gesture_teleop.tools.tracegen import Trace
 
 from tests.unit.policy.policy_helpers import ASPECT, G, fresh, last, run, shrink, spec
 

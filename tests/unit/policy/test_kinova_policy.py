@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gesture_teleop.daemon.policy.geometry import N_FINGER_JOINTS
-from gesture_teleop.daemon.tracegen import SHAPES, Trace, blend, real_hand
 from gesture_teleop.protocol.messages import ArmMode, Subsystem, TeleopMode
+from gesture_teleop.tools.tracegen import SHAPES, Trace, blend, real_hand
 
 from tests.unit.policy.policy_helpers import ASPECT, G, fresh, last, run, spec
 

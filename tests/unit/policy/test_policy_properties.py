@@ -8,8 +8,8 @@ import numpy as np
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Observation
 from gesture_teleop.daemon.perception.types import Gesture as G
 from gesture_teleop.daemon.policy import build_policy
-from gesture_teleop.daemon.tracegen import HandSpec, PoseSpec, blend, make_hand
-from gesture_teleop.daemon.tracegen.script import make_pose
+from gesture_teleop.tools.tracegen import HandSpec, PoseSpec, blend, make_hand
+from gesture_teleop.tools.tracegen.script import make_pose
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

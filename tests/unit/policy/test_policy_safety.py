@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.types import HandObservation, Observation
-from gesture_teleop.daemon.tracegen import Trace
 from gesture_teleop.protocol.messages import EStopReason, TeleopMode
+from gesture_teleop.tools.tracegen import Trace
 
 from tests.unit.policy.policy_helpers import G, fresh, run, spec
 

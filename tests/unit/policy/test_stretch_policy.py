@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gesture_teleop.daemon.policy.profiles.stretch import quantize
-from gesture_teleop.daemon.tracegen import HandSpec, PoseSpec, Trace, make_hand
 from gesture_teleop.protocol.messages import GripperAction, Subsystem, TeleopMode
+from gesture_teleop.tools.tracegen import HandSpec, PoseSpec, Trace, make_hand
 
 from tests.unit.policy.policy_helpers import G, fresh, run, shrink
 

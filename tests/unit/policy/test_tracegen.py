@@ -12,7 +12,7 @@ import pytest
 from gesture_teleop.daemon.cli import main as daemon_main
 from gesture_teleop.daemon.policy import load_profile_config
 from gesture_teleop.daemon.policy.geometry import finger_flexions, palm_centre
-from gesture_teleop.daemon.tracegen import (
+from gesture_teleop.tools.tracegen import (
     SHAPES,
     HandSpec,
     PoseSpec,
@@ -20,8 +20,8 @@ from gesture_teleop.daemon.tracegen import (
     blend,
     read_jsonl,
 )
-from gesture_teleop.daemon.tracegen.derive import main as derive_main
-from gesture_teleop.daemon.tracegen.gestures import SHAPES_FILE
+from gesture_teleop.tools.tracegen.derive import main as derive_main
+from gesture_teleop.tools.tracegen.gestures import SHAPES_FILE
 
 from tests.unit.policy.policy_helpers import G
 

@@ -9,15 +9,15 @@ import time
 import uuid
 
 import pytest
-from gesture_teleop.protocol.fuzz import fuzz_can, fuzz_lcm
 from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES, BaseVelocity, Gripper, RobotState
-from gesture_teleop.protocol.roundtrip import payload_key, sample_messages
 from gesture_teleop.protocol.transports import (
     add_transport_arguments,
     open_transport,
     transport_from_args,
 )
 from gesture_teleop.protocol.transports.base import Transport
+from gesture_teleop.tools.fuzz import fuzz_can, fuzz_lcm
+from gesture_teleop.tools.roundtrip import payload_key, sample_messages
 
 
 def _parse(*argv: str) -> argparse.Namespace:

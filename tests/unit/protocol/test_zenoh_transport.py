@@ -28,7 +28,6 @@ from gesture_teleop.protocol.messages import (
     Heartbeat,
     RobotState,
 )
-from gesture_teleop.protocol.roundtrip import payload_key, sample_messages
 from gesture_teleop.protocol.transports.zenoh_transport import (
     MESSAGE_KEYS,
     RobotAnnouncement,
@@ -37,6 +36,7 @@ from gesture_teleop.protocol.transports.zenoh_transport import (
     ZenohTransport,
 )
 from gesture_teleop.protocol.view import ViewFrame
+from gesture_teleop.tools.roundtrip import payload_key, sample_messages
 
 from tests.support.zenoh_router import client, local_router, wait_until
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from gesture_teleop.daemon.reels.builder import _segments, render_frame
-from gesture_teleop.daemon.reels.cutout import CutoutStyle, cut_out_hand
-from gesture_teleop.daemon.reels.script import parse_script
-from gesture_teleop.daemon.reels.sources import ReelDataError, SourceHand, load_source_image
-from gesture_teleop.daemon.reels.truth import read_truth, write_truth
+from gesture_teleop.tools.reels.builder import _segments, render_frame
+from gesture_teleop.tools.reels.cutout import CutoutStyle, cut_out_hand
+from gesture_teleop.tools.reels.script import parse_script
+from gesture_teleop.tools.reels.sources import ReelDataError, SourceHand, load_source_image
+from gesture_teleop.tools.reels.truth import read_truth, write_truth
 
 PHOTO_SIZE = (240, 240)
 # A rough upright right hand in a 240x240 "photo" (pixels): wrist, thumb, four fingers.
@@ -131,7 +131,7 @@ def test_grabcut_mask_keeps_the_hand_and_drops_the_wall():
 
 
 def test_segments_and_truth_round_trip(tmp_path):
-    from gesture_teleop.daemon.reels.truth import FrameTruth, ReelTruth
+    from gesture_teleop.tools.reels.truth import FrameTruth, ReelTruth
 
     photo, landmarks = _photo_and_landmarks()
     cutout = cut_out_hand(photo, landmarks, CutoutStyle(segment=False))

@@ -7,7 +7,7 @@ import copy
 
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.reels.script import (
+from gesture_teleop.tools.reels.script import (
     ReelScriptError,
     load_script,
     parse_script,

@@ -1,10 +1,10 @@
-"""``python -m gesture_teleop.daemon.reels``: build reels, list scripts, annotate sources.
+"""``python -m gesture_teleop.tools.reels``: build reels, list scripts, annotate sources.
 
-python -m gesture_teleop.daemon.reels build husky_drive --out /tmp/husky.avi
-python -m gesture_teleop.daemon.reels build path/to/my_reel.toml --out reel.mp4
-python -m gesture_teleop.daemon.reels ensure stretch_menu     # cached build, prints path
-python -m gesture_teleop.daemon.reels list
-python -m gesture_teleop.daemon.reels annotate                # refresh sources.json
+python -m gesture_teleop.tools.reels build husky_drive --out /tmp/husky.avi
+python -m gesture_teleop.tools.reels build path/to/my_reel.toml --out reel.mp4
+python -m gesture_teleop.tools.reels ensure stretch_menu     # cached build, prints path
+python -m gesture_teleop.tools.reels list
+python -m gesture_teleop.tools.reels annotate                # refresh sources.json
 """
 
 from __future__ import annotations
@@ -14,27 +14,29 @@ import json
 import sys
 from pathlib import Path
 
-from gesture_teleop.daemon.reels.builder import build_reel, ensure_reel
-from gesture_teleop.daemon.reels.script import ReelScriptError, load_script, script_names
-from gesture_teleop.daemon.reels.sources import (
+from gesture_teleop.tools.reels.builder import build_reel, ensure_reel
+from gesture_teleop.tools.reels.script import ReelScriptError, load_script, script_names
+from gesture_teleop.tools.reels.sources import (
     SOURCES_FILE,
     ReelDataError,
     annotate,
     default_annotation_paths,
     default_data_dir,
 )
-from gesture_teleop.daemon.reels.truth import read_truth, truth_path_for
+from gesture_teleop.tools.reels.truth import read_truth, truth_path_for
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.daemon.reels")
+    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.tools.reels")
     sub = parser.add_subparsers(dest="command", required=True)
 
     build = sub.add_parser("build", help="render a reel script to a video + truth sidecar")
     build.add_argument("script", help="a committed reel name or a path to a .toml script")
     build.add_argument("--out", type=Path, required=True, help="video file (.avi or .mp4)")
     build.add_argument("--truth", type=Path, help="sidecar path (default: OUT.truth.json)")
-    build.add_argument("--data", type=Path, help="shared data folder (default: ../shared/data)")
+    build.add_argument(
+        "--data", type=Path, help="shared data folder (default: $GESTURE_TELEOP_DATA)"
+    )
 
     ensure = sub.add_parser("ensure", help="build into the cache unless already there")
     ensure.add_argument("script")
@@ -83,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.command == "check":
         from gesture_teleop.daemon.perception.models import ensure_models
-        from gesture_teleop.daemon.reels.check import check_reel
+        from gesture_teleop.tools.reels.check import check_reel
 
         model = args.hand_model or ensure_models().hand
         truth = read_truth(args.truth or truth_path_for(args.video))

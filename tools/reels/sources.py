@@ -3,7 +3,7 @@
 The photos stay in the shared data folder. ``sources.json`` next to this module records,
 for each photo, its sha256 and the hands MediaPipe (IMAGE mode, full model, no mirroring)
 found in it: the raw handedness label, its score and the 21 normalized landmarks. It is
-derived by ``python -m gesture_teleop.daemon.reels annotate`` and committed, so building a
+derived by ``python -m gesture_teleop.tools.reels annotate`` and committed, so building a
 reel needs no model and gives the same ground truth on every machine.
 """
 
@@ -57,11 +57,18 @@ class SourceHand:
 
 
 def default_data_dir() -> Path:
-    """``$GESTURE_TELEOP_DATA``, else ``../shared/data`` next to the repository."""
-    override = os.environ.get(DATA_DIR_ENV)
-    if override:
-        return Path(override).expanduser()
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+    """The shared data folder named by ``$GESTURE_TELEOP_DATA`` (the tests, demo/ and bench/
+    set it, or pass ``data_dir``/``--data``). Never guessed from where this module is: an
+    installed package has no ``../shared`` beside it."""
+    named = os.environ.get(DATA_DIR_ENV)
+    if not named:
+        raise ReelDataError(
+            f"no shared data folder: give --data DIR (data_dir=...) or set ${DATA_DIR_ENV}"
+        )
+    folder = Path(named).expanduser()
+    if not folder.is_dir():
+        raise ReelDataError(f"${DATA_DIR_ENV} is {named}, which is not a folder")
+    return folder
 
 
 @cache
@@ -70,7 +77,7 @@ def _index(sources_file: Path) -> dict[tuple[str, str], SourceHand]:
         data = json.loads(sources_file.read_text())
     except FileNotFoundError:
         raise ReelDataError(
-            f"{sources_file} missing: run `python -m gesture_teleop.daemon.reels annotate`"
+            f"{sources_file} missing: run `python -m gesture_teleop.tools.reels annotate`"
         ) from None
     if data.get("format") != SOURCES_FORMAT:
         raise ReelDataError(f"{sources_file}: format is not {SOURCES_FORMAT}")
@@ -98,7 +105,7 @@ def source_hand(path: str, label: Handedness, *, sources_file: Path = SOURCES_FI
         detail = f"it has {found}" if found else "the photo is not annotated"
         raise ReelDataError(
             f"no {label} hand for {path} in {sources_file.name} ({detail}); run "
-            "`python -m gesture_teleop.daemon.reels annotate` after adding photos"
+            "`python -m gesture_teleop.tools.reels annotate` after adding photos"
         ) from None
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation, Observation
 from gesture_teleop.daemon.policy.geometry import PALM
-from gesture_teleop.daemon.tracegen.gestures import ROLLS, SHAPES, HandShape, real_pose
+from gesture_teleop.tools.tracegen.gestures import ROLLS, SHAPES, HandShape, real_pose
 
 Point = tuple[float, float]
 

@@ -1,17 +1,18 @@
-"""Bus recorder for the demo and bench/e2e.py: every message on the bus, plus the preview.
+"""Record every protocol message on the bus as JSON lines (a passive third process).
 
-Runs as its own process on the same bus as the daemon and the endpoint (inside the
-demo's private network namespace when there is one) and writes one JSON line per
-received message: the message's fields (enums by name) plus ``recv_wall`` (time.time()
-when it was decoded). With ``--preview URL`` it also polls the daemon's preview
-(``/status.json`` and ``/frame.jpg``) and writes the status lines (``"type":
-"PreviewStatus"``) to the same file and the JPEGs to ``--frames-dir``.
+    python -m gesture_teleop.tools.bus_recorder --out BUS.jsonl [--duration S] [transport flags]
+        [--preview http://127.0.0.1:P [--frames-dir DIR] [--preview-hz 10]]
 
-    python demo/bus_recorder.py --lcm-url URL --out bus.jsonl [--preview http://127.0.0.1:P]
-        [--frames-dir DIR] [--preview-hz 10] [--duration S]
+Each line is the message (``gesture_teleop.protocol.jsonform.message_to_dict``: enums by
+name) plus ``recv_wall`` (this process's wall clock, s). The recorder publishes nothing, so
+it sees the daemon's commands, ModeState and Heartbeat as well as the endpoint's RobotState.
+With ``--preview URL`` it also polls the daemon's preview (``/status.json`` and
+``/frame.jpg``): the status lines (``"type": "PreviewStatus"``) go to the same file and the
+JPEGs to ``--frames-dir``. Used by the HIL chain, make demo and bench/.
 
-SIGTERM or SIGINT ends it cleanly (the file is flushed line by line anyway). It prints
-``READY`` on stdout once it is subscribed.
+It prints ``READY`` on stdout once it is subscribed, stops after ``--duration`` seconds or on
+SIGTERM/SIGINT (every line is flushed as it goes), and ends with ``bus_recorder: rejects
+RejectCounters(...)`` and a JSON summary (counts per type, rejects) on stderr.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any, TextIO
 
 from gesture_teleop.protocol import messages as M
 from gesture_teleop.protocol.jsonform import message_to_dict
+from gesture_teleop.protocol.transports import add_transport_arguments, transport_from_args
 
 
 class JsonlWriter:
@@ -78,20 +80,20 @@ def poll_preview(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bus_recorder", description=__doc__.splitlines()[0])
-    parser.add_argument("--lcm-url", required=True)
-    parser.add_argument("--channel-prefix", default="GT_")
-    parser.add_argument("--out", required=True, type=Path)
+    parser = argparse.ArgumentParser(
+        prog="python -m gesture_teleop.tools.bus_recorder",
+        description=(__doc__ or "").splitlines()[0],
+    )
+    add_transport_arguments(parser)
+    parser.add_argument("--out", required=True, type=Path, help="JSON lines file")
+    parser.add_argument("--duration", type=float, default=600.0, help="record this long, s")
     parser.add_argument("--preview", metavar="URL", help="daemon preview, http://127.0.0.1:PORT")
-    parser.add_argument("--frames-dir", type=Path)
+    parser.add_argument("--frames-dir", type=Path, help="save the preview's JPEGs here")
     parser.add_argument("--preview-hz", type=float, default=10.0)
-    parser.add_argument("--duration", type=float, default=600.0, help="give up after S")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gesture_teleop.protocol.transports import open_transport
-
     args = build_parser().parse_args(argv)
     stop = threading.Event()
 
@@ -100,10 +102,10 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    transport = open_transport("lcm", url=args.lcm_url, channel_prefix=args.channel_prefix)
+    transport = transport_from_args(args)
     with args.out.open("w") as out:
         writer = JsonlWriter(out)
-        transport.subscribe(writer.on_message)
+        transport.subscribe(writer.on_message, M.ALL_MESSAGE_TYPES)
         poller = None
         if args.preview:
             if args.frames_dir is not None:
@@ -115,14 +117,16 @@ def main(argv: list[str] | None = None) -> int:
             )
             poller.start()
         print("READY", flush=True)
+        print("bus_recorder: listening", file=sys.stderr, flush=True)
         deadline = time.monotonic() + args.duration
-        while not stop.is_set() and time.monotonic() < deadline:
-            transport.poll(0.05)
+        while not stop.is_set() and (remaining := deadline - time.monotonic()) > 0:
+            transport.poll(min(0.05, remaining))
         stop.set()
         if poller is not None:
             poller.join(timeout=2.0)
-        rejects = transport.rejects()
-        transport.close()
+        rejects = transport.rejects
+    transport.close()
+    print(f"bus_recorder: rejects {rejects}", file=sys.stderr)
     summary = {"counts": writer.counts, "rejects": dataclasses.asdict(rejects)}
     print(json.dumps(summary), file=sys.stderr)
     return 0

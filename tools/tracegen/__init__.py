@@ -6,8 +6,8 @@ right arm is set by angles. Traces yield :class:`Observation` objects directly o
 written in the project's JSONL trace format.
 """
 
-from gesture_teleop.daemon.tracegen.gestures import SHAPES, HandShape, blend, real_hand, real_pose
-from gesture_teleop.daemon.tracegen.script import (
+from gesture_teleop.tools.tracegen.gestures import SHAPES, HandShape, blend, real_hand, real_pose
+from gesture_teleop.tools.tracegen.script import (
     HandSpec,
     PoseSpec,
     Trace,

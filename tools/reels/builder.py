@@ -11,21 +11,21 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from gesture_teleop.daemon.reels.compose import (
+from gesture_teleop.tools.reels.compose import (
     paste,
     placement,
     render_background,
     transform_landmarks,
 )
-from gesture_teleop.daemon.reels.cutout import HandCutout, cut_out_hand
-from gesture_teleop.daemon.reels.script import ReelScript, Track, load_script
-from gesture_teleop.daemon.reels.sources import (
+from gesture_teleop.tools.reels.cutout import HandCutout, cut_out_hand
+from gesture_teleop.tools.reels.script import ReelScript, Track, load_script
+from gesture_teleop.tools.reels.sources import (
     SOURCES_FILE,
     default_data_dir,
     load_source_image,
     source_hand,
 )
-from gesture_teleop.daemon.reels.truth import (
+from gesture_teleop.tools.reels.truth import (
     FrameTruth,
     HandTruth,
     ReelTruth,

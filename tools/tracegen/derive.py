@@ -1,6 +1,8 @@
 """Derive the committed real-shape fixture (real_shapes.json) from ../shared/data.
 
-    python -m gesture_teleop.daemon.tracegen.derive [--data /work/shared/data] [--out PATH]
+    python -m gesture_teleop.tools.tracegen.derive [--data DIR] [--out PATH]
+
+``--data`` is the shared data folder (default: ``$GESTURE_TELEOP_DATA``; one of them is needed).
 
 Sources (Apache-2.0, google-ai-edge/mediapipe @ 85c0cdc7):
 * landmarks/mediapipe_tasks_testdata_gesture_landmarks.csv: MediaPipe's expected image and
@@ -16,10 +18,11 @@ import argparse
 import csv
 import json
 import math
+import os
 import re
 from pathlib import Path
 
-DEFAULT_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+DATA_DIR_ENV = "GESTURE_TELEOP_DATA"
 DEFAULT_OUT = Path(__file__).resolve().parent / "real_shapes.json"
 CSV = "landmarks/mediapipe_tasks_testdata_gesture_landmarks.csv"
 HOLISTIC = "landmarks/mediapipe_tasks_testdata/male_full_height_hands_result_cpu.pbtxt"
@@ -55,12 +58,14 @@ def read_pose(path: Path) -> list[list[float]]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--data", type=Path, default=os.environ.get(DATA_DIR_ENV) or None)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
+    if args.data is None:
+        parser.error(f"no shared data folder: give --data DIR or set ${DATA_DIR_ENV}")
     fixture = {
         "source": "google-ai-edge/mediapipe@85c0cdc7d70653888903c88df45962b764296342 "
-        "(Apache-2.0) via ../shared/data; derived by gesture_teleop.daemon.tracegen.derive",
+        "(Apache-2.0) via ../shared/data; derived by gesture_teleop.tools.tracegen.derive",
         "hands": read_hands(args.data / CSV),
         "pose": read_pose(args.data / HOLISTIC),
     }

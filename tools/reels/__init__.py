@@ -2,12 +2,12 @@
 
 See docs/REELS.md. Entry points::
 
-    from gesture_teleop.daemon.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_truth
     result = ensure_reel("husky_drive")          # cached build -> BuildResult
     truth = read_truth(result.truth)             # ReelTruth (per-frame hands, segments)
 """
 
-from gesture_teleop.daemon.reels.builder import (
+from gesture_teleop.tools.reels.builder import (
     BuildResult,
     build_named,
     build_reel,
@@ -15,15 +15,15 @@ from gesture_teleop.daemon.reels.builder import (
     ensure_reel,
     render_frame,
 )
-from gesture_teleop.daemon.reels.script import (
+from gesture_teleop.tools.reels.script import (
     ReelScript,
     ReelScriptError,
     load_script,
     parse_script,
     script_names,
 )
-from gesture_teleop.daemon.reels.sources import ReelDataError, default_data_dir
-from gesture_teleop.daemon.reels.truth import (
+from gesture_teleop.tools.reels.sources import ReelDataError, default_data_dir
+from gesture_teleop.tools.reels.truth import (
     FrameTruth,
     HandTruth,
     ReelTruth,

@@ -1,6 +1,6 @@
 """Flood a live bus with malformed and replayed traffic (the HIL flood test's third process).
 
-    python -m gesture_teleop.protocol.flood --duration 5 --rate 2000 [transport flags]
+    python -m gesture_teleop.tools.flood --duration 5 --rate 2000 [transport flags]
 
 It records the real traffic on the bus (raw LCM messages under the prefix, or raw
 CAN frames) and keeps sending bad cases derived from it (`fuzz.lcm_cases` /
@@ -21,10 +21,10 @@ import sys
 import time
 from collections import deque
 
-from gesture_teleop.protocol.fuzz import can_cases, lcm_cases
 from gesture_teleop.protocol.transports import add_transport_arguments
 from gesture_teleop.protocol.transports.can_transport import UDP_MULTICAST_DEFAULT_GROUP
 from gesture_teleop.protocol.transports.lcm_transport import default_lcm_url
+from gesture_teleop.tools.fuzz import can_cases, lcm_cases
 
 RECORD_KEPT = 2000
 
@@ -148,7 +148,7 @@ def _run(args, rng, rec: _Recorder, pump, send, make_cases) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.protocol.flood")
+    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.tools.flood")
     add_transport_arguments(parser)
     parser.add_argument("--duration", type=float, default=5.0, help="s of flooding")
     parser.add_argument("--rate", type=float, default=1000.0, help="bad messages per s")

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from gesture_teleop.daemon.reels.cutout import HandCutout
-from gesture_teleop.daemon.reels.script import Background, Pose
-from gesture_teleop.daemon.reels.sources import ReelDataError
+from gesture_teleop.tools.reels.cutout import HandCutout
+from gesture_teleop.tools.reels.script import Background, Pose
+from gesture_teleop.tools.reels.sources import ReelDataError
 
 
 def render_background(background: Background, size: tuple[int, int], data_dir: Path) -> np.ndarray:

@@ -1,9 +1,9 @@
 """Protocol smoke tool: real processes exchanging every message type over a transport.
 
-    python -m gesture_teleop.protocol.roundtrip receive --count N [transport flags]
-    python -m gesture_teleop.protocol.roundtrip publish --rounds R [transport flags]
-    python -m gesture_teleop.protocol.roundtrip echo    [transport flags]   (latency peer)
-    python -m gesture_teleop.protocol.roundtrip ping    --rounds R [transport flags]
+    python -m gesture_teleop.tools.roundtrip receive --count N [transport flags]
+    python -m gesture_teleop.tools.roundtrip publish --rounds R [transport flags]
+    python -m gesture_teleop.tools.roundtrip echo    [transport flags]   (latency peer)
+    python -m gesture_teleop.tools.roundtrip ping    --rounds R [transport flags]
 
 `receive` prints READY once subscribed, then one JSON line: what arrived (type,
 seq, in order), the reject counters and whether every payload matched what
@@ -268,7 +268,7 @@ def _ping(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.protocol.roundtrip")
+    parser = argparse.ArgumentParser(prog="python -m gesture_teleop.tools.roundtrip")
     sub = parser.add_subparsers(dest="role", required=True)
     for role in ("receive", "publish", "echo", "ping"):
         p = sub.add_parser(role)

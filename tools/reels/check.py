@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from gesture_teleop.daemon.perception.types import Gesture, HandObservation
-from gesture_teleop.daemon.reels.truth import ReelTruth, read_truth, truth_path_for
+from gesture_teleop.tools.reels.truth import ReelTruth, read_truth, truth_path_for
 
 INDEX_TIP = 8
 MATCH_RADIUS = 0.12  # a detection whose wrist is farther from the truth is another hand

@@ -228,8 +228,8 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
     """Feed `n_cases` bad LCM messages through a real in-process transport's receive loop."""
     from gesture_teleop.protocol.channels import channel_name
     from gesture_teleop.protocol.lcm_codec import LcmCodec
-    from gesture_teleop.protocol.roundtrip import sample_messages
     from gesture_teleop.protocol.transports.inproc import InprocTransport
+    from gesture_teleop.tools.roundtrip import sample_messages
 
     rng = random.Random(seed)
     bus = f"fuzz-{seed}-{rng.getrandbits(32)}"
@@ -272,8 +272,8 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
 def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
     """Feed `n_cases` bad CAN frames through a real CanTransport's receive loop."""
     import can
-    from gesture_teleop.protocol.roundtrip import sample_messages
     from gesture_teleop.protocol.transports.can_transport import CanTransport
+    from gesture_teleop.tools.roundtrip import sample_messages
 
     rng = random.Random(seed)
     report = FuzzReport("can")
