@@ -63,10 +63,9 @@ class EndpointConfig:
     view: ViewConfig = field(default_factory=lambda: ViewConfig(rate_hz=0.0))
 
     def __post_init__(self) -> None:
-        if self.robot not in ROBOTS:
-            raise ValueError(f"unknown robot {self.robot!r}; known: {', '.join(sorted(ROBOTS))}")
-        if self.scene is not None and self.scene not in SCENES:
-            raise ValueError(f"unknown scene {self.scene!r}; known: {', '.join(sorted(SCENES))}")
+        ROBOTS.check(self.robot)
+        if self.scene is not None:
+            SCENES.check(self.scene)
         if self.physics_hz < 60:
             raise ValueError(f"physics_hz must be >= 60, got {self.physics_hz}")
         if not 0 < self.state_rate_hz <= self.physics_hz:

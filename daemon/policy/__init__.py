@@ -21,7 +21,7 @@ from typing import Any
 
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.policy.config import ConfigError, from_dict, load_toml, merge_overrides
-from gesture_teleop.daemon.policy.profiles import PROFILE_CONFIGS, PROFILE_DIR
+from gesture_teleop.daemon.policy.profiles import PROFILE_DIR, PROFILES
 
 NATURAL = "natural"  # the preset that is the profile TOML as written
 
@@ -39,13 +39,13 @@ __all__ = [
 
 def available_profiles() -> list[str]:
     """Names of the built-in profiles (each has daemon/policy/profiles/<name>.toml)."""
-    return sorted(PROFILE_CONFIGS)
+    return sorted(PROFILES)
 
 
 def profile_path(profile: str | Path) -> Path:
     """The TOML file of a built-in profile name, or ``profile`` itself if it is a path."""
     text = str(profile)
-    if text in PROFILE_CONFIGS:
+    if text in PROFILES:
         return PROFILE_DIR / f"{text}.toml"
     path = Path(profile)
     if path.suffix == ".toml" or path.exists():
@@ -64,7 +64,7 @@ def load_profile_config(profile: str | Path, overrides: Mapping[str, Any] | None
     """
     data = with_preset(load_toml(profile_path(profile)), overrides)
     name = data.get("profile")
-    if name not in PROFILE_CONFIGS:
+    if not isinstance(name, str) or name not in PROFILES:
         raise ConfigError("profile", f"must name one of {available_profiles()}, got {name!r}")
     calibration_file = data.pop("calibration_file", None)
     if calibration_file:
@@ -72,7 +72,7 @@ def load_profile_config(profile: str | Path, overrides: Mapping[str, Any] | None
         if not isinstance(calibration, dict):
             raise ConfigError("calibration_file", f"{calibration_file}: no [calibration] table")
         data["calibration"] = calibration
-    return from_dict(PROFILE_CONFIGS[name], data)
+    return from_dict(PROFILES.load(name), data)
 
 
 def with_preset(data: dict[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:

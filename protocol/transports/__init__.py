@@ -2,23 +2,29 @@
 
 The daemon and the sim endpoint share one set of CLI flags:
 `add_transport_arguments(parser)` adds them and `transport_from_args(args)`
-opens what they say. Backends are imported lazily, one module per backend.
+opens what they say. One module per backend, in a registry (common/registry.py): a
+backend is imported only when it is opened.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
+from typing import Any
 
+from gesture_teleop.common.registry import Registry
 from gesture_teleop.protocol.channels import DEFAULT_CHANNEL_PREFIX
 from gesture_teleop.protocol.transports.base import MessageCallback, Transport
 
-TRANSPORTS: dict[str, tuple[str, str]] = {
-    "lcm": ("gesture_teleop.protocol.transports.lcm_transport", "LcmTransport"),
-    "can": ("gesture_teleop.protocol.transports.can_transport", "CanTransport"),
-    "zenoh": ("gesture_teleop.protocol.transports.zenoh_transport", "ZenohTransport"),
-    "inproc": ("gesture_teleop.protocol.transports.inproc", "InprocTransport"),
-}
+TRANSPORTS: Registry[Transport] = Registry(
+    "transport",
+    {
+        "lcm": "gesture_teleop.protocol.transports.lcm_transport:LcmTransport",
+        "can": "gesture_teleop.protocol.transports.can_transport:CanTransport",
+        "zenoh": "gesture_teleop.protocol.transports.zenoh_transport:ZenohTransport",
+        "inproc": "gesture_teleop.protocol.transports.inproc:InprocTransport",
+    },
+    base=Transport,
+)
 DEFAULT_TRANSPORT = "lcm"
 DEFAULT_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 DEFAULT_CAN_INTERFACE = "socketcan"
@@ -40,7 +46,7 @@ __all__ = [
 ]
 
 
-def open_transport(name: str, **options) -> Transport:
+def open_transport(name: str, **options: Any) -> Transport:
     """Open a transport by name.
 
     lcm:    url=None (-> $LCM_DEFAULT_URL or udpm://239.255.76.67:7667?ttl=0), channel_prefix="GT_"
@@ -50,14 +56,7 @@ def open_transport(name: str, **options) -> Transport:
     every:  key=None (32 bytes: sign and verify with it; None: the empty-key MAC, no
             authenticity, see protocol/authority.py)
     """
-    try:
-        module_name, class_name = TRANSPORTS[name]
-    except KeyError:
-        raise ValueError(
-            f"unknown transport {name!r}; choose one of {sorted(TRANSPORTS)}"
-        ) from None
-    cls = getattr(importlib.import_module(module_name), class_name)
-    return cls(**options)
+    return TRANSPORTS.load(name)(**options)
 
 
 def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
@@ -141,7 +140,7 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def zenoh_options(args: argparse.Namespace) -> dict:
+def zenoh_options(args: argparse.Namespace) -> dict[str, Any]:
     """The `open_transport("zenoh", ...)` options the zenoh flags give."""
     return {
         "robot_name": getattr(args, "robot_name", None) or DEFAULT_ROBOT_NAME,

@@ -1,4 +1,5 @@
-"""Robot registry. Entries are "module:ConfigClass" strings, imported only when used.
+"""Robot registry (common/registry.py): each entry is a config dataclass, imported only
+when that robot is made.
 
 Each config is a validated dataclass whose ``.build()`` returns a
 `RobotController` (robots/base.py); default-constructed configs are the
@@ -7,27 +8,29 @@ published robot.
 
 from __future__ import annotations
 
-from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout
+from gesture_teleop.common.registry import Registry
+from gesture_teleop.sim_endpoint.robots.base import RobotConfig, RobotController, RobotReadout
 
-ROBOTS: dict[str, str] = {
-    "husky_vx300": "gesture_teleop.sim_endpoint.robots.husky_vx300.config:HuskyVX300Config",
-    "stretch": "gesture_teleop.sim_endpoint.robots.stretch.config:StretchConfig",
-    "kinova_rh8d": "gesture_teleop.sim_endpoint.robots.kinova_gen3.config:KinovaRH8DConfig",
-    "kinova_softhand": "gesture_teleop.sim_endpoint.robots.kinova_gen3.config:KinovaSoftHandConfig",
-}
+ROBOTS: Registry[RobotConfig] = Registry(
+    "robot",
+    {
+        "husky_vx300": "gesture_teleop.sim_endpoint.robots.husky_vx300.config:HuskyVX300Config",
+        "stretch": "gesture_teleop.sim_endpoint.robots.stretch.config:StretchConfig",
+        "kinova_rh8d": "gesture_teleop.sim_endpoint.robots.kinova_gen3.config:KinovaRH8DConfig",
+        "kinova_softhand": (
+            "gesture_teleop.sim_endpoint.robots.kinova_gen3.config:KinovaSoftHandConfig"
+        ),
+    },
+)
 
 
-def robot_config(name: str):
+def robot_config(name: str) -> RobotConfig:
     """The default config dataclass instance of robot `name`."""
-    from gesture_teleop.sim_endpoint.scenes import resolve
-
-    if name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; known: {', '.join(sorted(ROBOTS))}")
-    return resolve(ROBOTS[name])()
+    return ROBOTS.load(name)()
 
 
 def make_robot(name: str) -> RobotController:
     return robot_config(name).build()
 
 
-__all__ = ["ROBOTS", "RobotController", "RobotReadout", "make_robot", "robot_config"]
+__all__ = ["ROBOTS", "RobotConfig", "RobotController", "RobotReadout", "make_robot", "robot_config"]

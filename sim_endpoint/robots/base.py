@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Protocol
 
 from gesture_teleop.protocol.messages import ArmTarget, BaseVelocity, Gripper, HandJoints
 from gesture_teleop.sim_endpoint.pose import Pose
@@ -94,3 +95,10 @@ class RobotController(ABC):
 
     def close(self) -> None:  # noqa: B027 (optional hook, deliberately empty)
         """Release what `load()` opened besides the world's bodies (e.g. an IK client)."""
+
+
+class RobotConfig(Protocol):
+    """What a robot's registered config is (robots/<name>/config.py): a validated dataclass,
+    default-constructed as the published robot, that builds its controller."""
+
+    def build(self) -> RobotController: ...

@@ -1,18 +1,21 @@
-"""Scene registry. Entries are "module:Class" strings, imported only when used,
-so one scene's import cost or fault never affects another."""
+"""Scene registry (common/registry.py): each scene class is imported only when used, so one
+scene's import cost or fault never affects another."""
 
 from __future__ import annotations
 
-import importlib
-
+from gesture_teleop.common.registry import Registry
 from gesture_teleop.sim_endpoint.scenes.base import CameraSpec, Scene
 
-SCENES: dict[str, str] = {
-    "floor": "gesture_teleop.sim_endpoint.scenes.floor:FloorScene",
-    "cubes": "gesture_teleop.sim_endpoint.scenes.cubes:CubesScene",
-    "tray": "gesture_teleop.sim_endpoint.scenes.tray:TrayScene",
-    "tray_orange": "gesture_teleop.sim_endpoint.scenes.tray:TrayOrangeScene",
-}
+SCENES: Registry[Scene] = Registry(
+    "scene",
+    {
+        "floor": "gesture_teleop.sim_endpoint.scenes.floor:FloorScene",
+        "cubes": "gesture_teleop.sim_endpoint.scenes.cubes:CubesScene",
+        "tray": "gesture_teleop.sim_endpoint.scenes.tray:TrayScene",
+        "tray_orange": "gesture_teleop.sim_endpoint.scenes.tray:TrayOrangeScene",
+    },
+    base=Scene,
+)
 
 # The seeds' task for each robot.
 DEFAULT_SCENE: dict[str, str] = {
@@ -23,15 +26,8 @@ DEFAULT_SCENE: dict[str, str] = {
 }
 
 
-def resolve(spec: str) -> type:
-    module_name, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module_name), attr)
-
-
 def make_scene(name: str) -> Scene:
-    if name not in SCENES:
-        raise ValueError(f"unknown scene {name!r}; known: {', '.join(sorted(SCENES))}")
-    return resolve(SCENES[name])()
+    return SCENES.load(name)()
 
 
-__all__ = ["DEFAULT_SCENE", "SCENES", "CameraSpec", "Scene", "make_scene", "resolve"]
+__all__ = ["DEFAULT_SCENE", "SCENES", "CameraSpec", "Scene", "make_scene"]
