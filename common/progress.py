@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from typing import TextIO
+from typing import Any, TextIO
 
 from tqdm import tqdm
 
@@ -14,6 +14,6 @@ def wants_progress(quiet: bool = False, stream: TextIO | None = None) -> bool:
     return not quiet and stream.isatty()
 
 
-def progress_bar(enabled: bool, **options) -> tqdm:
+def progress_bar(enabled: bool, **options: Any) -> tqdm[Any]:
     """A tqdm bar on stderr that disappears when done; a no-op unless ``enabled``."""
     return tqdm(disable=not enabled, file=sys.stderr, leave=False, dynamic_ncols=True, **options)

@@ -155,7 +155,15 @@ NO_KEY_WARNING = (
 # --- MACs ----------------------------------------------------------------------------------
 
 
-def _hmac_state(key: bytes):
+class HmacState(Protocol):
+    """What the MACs need of an HMAC object (``hmac.HMAC`` and OpenSSL's both have it)."""
+
+    def copy(self) -> HmacState: ...
+    def update(self, data: bytes, /) -> None: ...
+    def digest(self) -> bytes: ...
+
+
+def _hmac_state(key: bytes) -> HmacState:
     """A keyed HMAC-SHA256 state with copy/update/digest. The stdlib's own OpenSSL HMAC
     object (what `hmac.new` wraps) when there is one: without the Python wrapper around
     every call a message's MAC costs 1.2 us instead of 3.3 us (bench/protocol_codec.py);
@@ -184,11 +192,11 @@ class Mac:
         # One keyed state, copied per message (the key schedule is not redone), and per
         # LCM channel the state after its domain and name (one update per message).
         self._base = _hmac_state(key or b"")
-        self._channels: dict[str, object] = {}
+        self._channels: dict[str, HmacState] = {}
         self._can = self._base.copy()
         self._can.update(CAN_DOMAIN)
 
-    def _channel(self, channel: str):
+    def _channel(self, channel: str) -> HmacState:
         state = self._base.copy()
         state.update(LCM_DOMAIN + channel.encode() + b"\0")
         if len(self._channels) < 256:
@@ -211,7 +219,9 @@ class Mac:
         h.update(tail)
         return h.digest()[:LCM_MAC_BYTES]
 
-    def can(self, session: int, nonce: int, counter: int, frames: Iterable[tuple[int, bytes]]):
+    def can(
+        self, session: int, nonce: int, counter: int, frames: Iterable[tuple[int, bytes]]
+    ) -> int:
         """The 28-bit tag of a CAN cycle: session, nonce, cycle counter and every covered
         frame (id + 8 data bytes, which carry each message's E2E counter), in send order."""
         h = self._can.copy()

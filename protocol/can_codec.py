@@ -25,11 +25,15 @@ import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import cantools
+from cantools.database.can import Database as DbcDatabase
+from cantools.database.can import Message as DbcMessage
+from cantools.database.can import Signal as DbcSignal
+from cantools.database.utils import create_encode_decode_formats
 from gesture_teleop.protocol.authority import (
     CYCLES_PER_NONCE,
     NONCE_INDEX_MASK,
@@ -72,7 +76,7 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
     WatchdogState,
 )
-from gesture_teleop.protocol.validation import check_message
+from gesture_teleop.protocol.validation import check_message, enum_member
 
 DBC_PATH = Path(__file__).resolve().with_name("teleop.dbc")
 FRAME_LENGTH = 8
@@ -106,15 +110,8 @@ REJECT_SIGNALS = {
 }
 
 
-def _enum(enum: type[IntEnum], value: float) -> IntEnum:
-    try:
-        return enum(int(value))
-    except ValueError:
-        raise OutOfRange(f"{value!r} is not a {enum.__name__}") from None
-
-
 def _saturate(value: int, bits: int) -> int:
-    return min(value, 2**bits - 1)
+    return min(value, (1 << bits) - 1)
 
 
 # --- semantic -> signals (one dict per frame; Crc/Counter/Valid/Stamp added later) ---
@@ -237,7 +234,7 @@ def _dec_estop(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> ES
     (a,) = f
     return EStop(
         engaged=bool(a["Engaged"]),
-        reason=_enum(EStopReason, a["Reason"]),
+        reason=enum_member(EStopReason, a["Reason"]),
         valid=valid,
         seq=seq,
         stamp_us=stamp_us,
@@ -253,10 +250,12 @@ def _dec_base_velocity(f: Sequence[Signals], valid: bool, seq: int, stamp_us: in
 
 def _dec_arm_target(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> ArmTarget:
     a, b, c, d = f
-    joints = (a["Joint0"], b["Joint1"], b["Joint2"], b["Joint3"])
-    joints += (c["Joint4"], c["Joint5"], c["Joint6"])
+    joints = (
+        *(a["Joint0"], b["Joint1"], b["Joint2"], b["Joint3"]),
+        *(c["Joint4"], c["Joint5"], c["Joint6"]),
+    )
     return ArmTarget(
-        mode=_enum(ArmMode, a["Mode"]),
+        mode=enum_member(ArmMode, a["Mode"]),
         joint_mask=int(a["JointMask"]),
         joint_positions=tuple(float(v) for v in joints),
         ee_position=(float(d["EeX"]), float(d["EeY"]), float(d["EeZ"])),
@@ -269,7 +268,7 @@ def _dec_arm_target(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) 
 def _dec_gripper(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> Gripper:
     (a,) = f
     return Gripper(
-        action=_enum(GripperAction, a["Action"]),
+        action=enum_member(GripperAction, a["Action"]),
         opening=float(a["Opening"]),
         valid=valid,
         seq=seq,
@@ -291,8 +290,8 @@ def _dec_hand_joints(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
 def _dec_mode_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> ModeState:
     (a,) = f
     return ModeState(
-        profile=_enum(ProfileId, a["Profile"]),
-        mode=_enum(TeleopMode, a["Mode"]),
+        profile=enum_member(ProfileId, a["Profile"]),
+        mode=enum_member(TeleopMode, a["Mode"]),
         subsystems=int(a["Subsystems"]),
         selected=int(a["Selected"]),
         hover_button=int(a["HoverButton"]),
@@ -307,8 +306,10 @@ def _dec_robot_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
     s: Signals = {}
     for frame in f:
         s.update(frame)
-    hand = ("HandThumb", "HandIndex", "HandMiddle", "HandRing", "HandLittle")
-    hand += ("HandWristPitch", "HandWristYaw")
+    hand = (
+        *("HandThumb", "HandIndex", "HandMiddle", "HandRing", "HandLittle"),
+        *("HandWristPitch", "HandWristYaw"),
+    )
     return RobotState(
         base_x=float(s["BaseX"]),
         base_y=float(s["BaseY"]),
@@ -319,7 +320,7 @@ def _dec_robot_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
         joint_positions=tuple(float(s[f"Joint{i}"]) for i in range(8)),
         gripper_opening=float(s["GripperOpening"]),
         hand_positions=tuple(float(s[k]) for k in hand),
-        watchdog=_enum(WatchdogState, s["Watchdog"]),
+        watchdog=enum_member(WatchdogState, s["Watchdog"]),
         estop_engaged=bool(s["EStopEngaged"]),
         ik_clamped=bool(s["IkClamped"]),
         task_success=bool(s["TaskSuccess"]),
@@ -337,9 +338,9 @@ def _dec_robot_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
 def _dec_heartbeat(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> Heartbeat:
     a, b, c = f
     return Heartbeat(
-        state=_enum(DaemonState, a["State"]),
-        profile=_enum(ProfileId, a["Profile"]),
-        mode=_enum(TeleopMode, a["Mode"]),
+        state=enum_member(DaemonState, a["State"]),
+        profile=enum_member(ProfileId, a["Profile"]),
+        mode=enum_member(TeleopMode, a["Mode"]),
         fps=float(a["Fps"]),
         latency_ms=float(b["LatencyMs"]),
         track_ms=float(b["TrackMs"]),
@@ -349,16 +350,17 @@ def _dec_heartbeat(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -
         camera_ok=bool(a["CameraOk"]),
         dropped_frames=int(c["DroppedFrames"]),
         errors=int(c["Errors"]),
-        link=_enum(LinkStatus, a["Link"]),
+        link=enum_member(LinkStatus, a["Link"]),
         keyed=bool(a["Keyed"]),
-        model_variant=_enum(ModelVariant, a["ModelVariant"]),
+        model_variant=enum_member(ModelVariant, a["ModelVariant"]),
         valid=valid,
         seq=seq,
         stamp_us=stamp_us,
     )
 
 
-ENCODERS: dict[type, Callable[[Message], list[Signals]]] = {
+# keyed by the message type each one takes (and returns)
+ENCODERS: dict[type, Callable[[Any], list[Signals]]] = {
     EStop: _enc_estop,
     BaseVelocity: _enc_base_velocity,
     ArmTarget: _enc_arm_target,
@@ -381,14 +383,29 @@ DECODERS: dict[type, Callable[..., Message]] = {
 assert len(HAND_SIGNALS) == MAX_HAND_CHANNELS
 
 
-def _raw_limits(signal) -> tuple[int, int]:
+def _limits(signal: DbcSignal) -> tuple[float, float]:
+    """A signal's physical [min, max] (teleop.dbc gives every signal both)."""
+    if signal.minimum is None or signal.maximum is None:
+        raise ValueError(f"{signal.name}: teleop.dbc must give every signal a [min, max]")
+    return signal.minimum, signal.maximum
+
+
+def _raw_limits(signal: DbcSignal) -> tuple[int, int]:
+    minimum, maximum = _limits(signal)
     return (
-        round((signal.minimum - signal.offset) / signal.scale),
-        round((signal.maximum - signal.offset) / signal.scale),
+        round((minimum - signal.offset) / signal.scale),
+        round((maximum - signal.offset) / signal.scale),
     )
 
 
-def _bit_limits(signal) -> tuple[int, int]:
+def _data_id(db_message: DbcMessage) -> int:
+    """The frame's E2E data id, the DBC attribute ``E2EDataId``."""
+    if db_message.dbc is None or "E2EDataId" not in db_message.dbc.attributes:
+        raise ValueError(f"{db_message.name}: teleop.dbc must give every frame an E2EDataId")
+    return int(db_message.dbc.attributes["E2EDataId"].value)
+
+
+def _bit_limits(signal: DbcSignal) -> tuple[int, int]:
     if signal.is_signed:
         return -(2 ** (signal.length - 1)), 2 ** (signal.length - 1) - 1
     return 0, 2**signal.length - 1
@@ -397,9 +414,11 @@ def _bit_limits(signal) -> tuple[int, int]:
 class FrameSpec:
     """One DBC frame, compiled once: everything the hot path needs, no per-call lookups.
 
-    Bit layout and scaling come from cantools: its compiled bitstruct format of the
-    frame (what `cantools Message.encode/decode` run inside) and each signal's
-    scale/offset/min/max. tests/unit/protocol/test_can_codec.py checks byte equality
+    Bit layout and scaling come from cantools: the bitstruct format of the frame that
+    `cantools.database.utils.create_encode_decode_formats` compiles (what cantools'
+    `Message.encode/decode` run inside; one call per frame instead of cantools' generic
+    path, bench/protocol_codec.py) and each signal's scale/offset/min/max.
+    tests/unit/protocol/test_can_codec.py and test_cantools_formats.py check byte equality
     with `cantools.database.Message.encode` and `decode`.
     """
 
@@ -419,19 +438,21 @@ class FrameSpec:
         "unscaled_names",
     )
 
-    def __init__(self, db_message, msg_type: type, index: int) -> None:
+    def __init__(self, db_message: DbcMessage, msg_type: type, index: int) -> None:
         self.db_message = db_message
         self.frame_id: int = db_message.frame_id
         self.name: str = db_message.name
         self.msg_type = msg_type
         self.index = index
         self.n_frames = len(FRAME_NAMES[msg_type])
-        self.data_id: int = db_message.dbc.attributes["E2EDataId"].value
+        self.data_id = _data_id(db_message)
         if any(s.byte_order != "little_endian" for s in db_message.signals):
             raise ValueError(f"{self.name}: teleop.dbc uses Intel (little-endian) signals only")
-        formats = db_message._codecs["formats"]
-        self.pack = formats.little_endian.pack
-        self.unpack = formats.little_endian.unpack
+        if db_message.is_multiplexed():
+            raise ValueError(f"{self.name}: teleop.dbc has no multiplexed frames")
+        formats = create_encode_decode_formats(db_message.signals, db_message.length)
+        self.pack: Callable[[Signals], bytes] = formats.little_endian.pack
+        self.unpack: Callable[[bytes], Signals] = formats.little_endian.unpack
         integral = [s for s in db_message.signals if s.scale == 1 and s.offset == 0]
         scaled = [s for s in db_message.signals if not (s.scale == 1 and s.offset == 0)]
         self.unscaled_names = tuple(s.name for s in integral)
@@ -440,14 +461,14 @@ class FrameSpec:
             (s.name, *_raw_limits(s)) for s in integral if _raw_limits(s) != _bit_limits(s)
         )
         self.scaled = tuple(
-            (s.name, s.scale, s.offset, *_raw_limits(s), s.minimum, s.maximum) for s in scaled
+            (s.name, s.scale, s.offset, *_raw_limits(s), *_limits(s)) for s in scaled
         )
         self.scaled_encode = tuple((s.name, s.scale, s.offset) for s in scaled)
 
     def set_data_id(self, set_stamp: int | None) -> int:
         """E2E data id: `E2EDataId` for a first frame; for the later frames of a set,
         folded with the set's 16-bit Stamp (binds them to that one message)."""
-        if not self.index:
+        if not self.index or set_stamp is None:
             return self.data_id
         return self.data_id ^ (set_stamp & 0xFF) ^ (set_stamp >> 8)
 
@@ -554,8 +575,8 @@ class CanCodec:
         if first_spec.index != 0:
             raise Malformed(f"{first_spec.name} does not start a frame set")
         if len(frames) == 1 and first_spec.n_frames == 1:  # the common single-frame case
-            stamp_us = full_stamp_us(first["Stamp"], now_us)
-            return self.assemble(first_spec.msg_type, (first,), first["Counter"], stamp_us)
+            stamp_us = full_stamp_us(int(first["Stamp"]), now_us)
+            return self.assemble(first_spec.msg_type, (first,), int(first["Counter"]), stamp_us)
         decoded = [(first_spec, first)]
         decoded += [self.decode_frame(fid, data, int(first["Stamp"])) for fid, data in frames[1:]]
         msg_type = first_spec.msg_type
@@ -570,8 +591,11 @@ class CanCodec:
 
 
 @cache
-def load_database(path: str):
-    return cantools.database.load_file(path)
+def load_database(path: str) -> DbcDatabase:
+    database = cantools.database.load_file(path)
+    if not isinstance(database, DbcDatabase):
+        raise ValueError(f"{path} is not a CAN database")
+    return database
 
 
 def full_stamp_us(stamp_ms16: int, now_us: int | None = None) -> int:
@@ -715,12 +739,12 @@ class AuthSpec:
 
     __slots__ = ("data_id", "frame_id", "name")
 
-    def __init__(self, db_message) -> None:
+    def __init__(self, db_message: DbcMessage) -> None:
         self.frame_id: int = db_message.frame_id
         self.name: str = db_message.name
-        self.data_id: int = db_message.dbc.attributes["E2EDataId"].value
+        self.data_id = _data_id(db_message)
 
-    def encode(self, counter: int, nonce_idx: int, session: int, n_frames: int, tag: int):
+    def encode(self, counter: int, nonce_idx: int, session: int, n_frames: int, tag: int) -> bytes:
         if not 0 <= counter < CYCLES_PER_NONCE:
             raise ValueError(f"cycle counter {counter} outside 0..{CYCLES_PER_NONCE - 1}")
         value = counter << 8 | nonce_idx << 13 | session << 16 | n_frames << 32 | tag << 36
@@ -904,7 +928,7 @@ class CycleReceiver:
             except RejectedMessage as error:
                 received.refused.append(error)
                 continue
-            if done.msg_type is RobotState and msg.nonce and msg.nonce not in self._heard:
+            if isinstance(msg, RobotState) and msg.nonce and msg.nonce not in self._heard:
                 self._heard.append(msg.nonce)
             received.messages.append((msg, origin))
         return received

@@ -13,7 +13,7 @@ from typing import Any
 
 from gesture_teleop.protocol import messages as M
 
-MESSAGE_TYPES: dict[str, type] = {t.__name__: t for t in M.ALL_MESSAGE_TYPES}
+MESSAGE_TYPES: dict[str, type[M.Message]] = {t.__name__: t for t in M.ALL_MESSAGE_TYPES}
 
 
 def _field_types(cls: type) -> dict[str, Any]:

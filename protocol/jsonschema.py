@@ -33,7 +33,7 @@ def _schema_of(hint: Any) -> dict[str, Any]:
         return {"type": "number"}
     if hint is str:
         return {"type": "string"}
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return dataclass_schema(hint)
     raise TypeError(f"no JSON Schema for {hint!r}")
 

@@ -14,13 +14,14 @@ from __future__ import annotations
 import hmac
 import secrets
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from enum import IntEnum
+from typing import Any
 
 from gesture_teleop.protocol import lcmtypes as lt
 from gesture_teleop.protocol.authority import LCM_MAC_BYTES, Mac
 from gesture_teleop.protocol.channels import channel_name
-from gesture_teleop.protocol.errors import Malformed, OutOfRange, UnknownType
+from gesture_teleop.protocol.errors import Malformed, UnknownType
 from gesture_teleop.protocol.messages import (
     ArmMode,
     ArmTarget,
@@ -42,7 +43,7 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
     WatchdogState,
 )
-from gesture_teleop.protocol.validation import check_message, check_nonce
+from gesture_teleop.protocol.validation import check_message, check_nonce, enum_member
 
 FINGERPRINT_SIZE = 8
 MAC_OFFSET = FINGERPRINT_SIZE + 8 + 8 + 8 + 1 + 8  # fingerprint, session, seq, stamp, valid, nonce
@@ -53,13 +54,6 @@ ZERO_MAC = bytes(LCM_MAC_BYTES)
 def new_session_id() -> int:
     """A random, non-zero, positive int64: one per sender run."""
     return secrets.randbits(62) + 1
-
-
-def _enum(enum: type[IntEnum], value: int) -> IntEnum:
-    try:
-        return enum(value)
-    except ValueError:
-        raise OutOfRange(f"{value!r} is not a {enum.__name__}") from None
 
 
 def _header(msg: Message, session: int, nonce: int) -> lt.header_t:
@@ -73,7 +67,7 @@ def _header(msg: Message, session: int, nonce: int) -> lt.header_t:
     return header
 
 
-def _head(wire) -> dict:
+def _head(wire: Any) -> dict[str, Any]:
     h = wire.header
     return {"valid": h.valid, "seq": h.seq, "stamp_us": h.stamp_us}
 
@@ -146,7 +140,7 @@ def _dec_base_velocity(w: lt.base_velocity_t) -> BaseVelocity:
 
 def _dec_arm_target(w: lt.arm_target_t) -> ArmTarget:
     return ArmTarget(
-        mode=_enum(ArmMode, w.mode),
+        mode=enum_member(ArmMode, w.mode),
         joint_mask=w.joint_mask,
         joint_positions=tuple(w.joint_positions),
         ee_position=tuple(w.ee_position),
@@ -155,7 +149,7 @@ def _dec_arm_target(w: lt.arm_target_t) -> ArmTarget:
 
 
 def _dec_gripper(w: lt.gripper_t) -> Gripper:
-    return Gripper(action=_enum(GripperAction, w.action), opening=w.opening, **_head(w))
+    return Gripper(action=enum_member(GripperAction, w.action), opening=w.opening, **_head(w))
 
 
 def _dec_hand_joints(w: lt.hand_joints_t) -> HandJoints:
@@ -164,8 +158,8 @@ def _dec_hand_joints(w: lt.hand_joints_t) -> HandJoints:
 
 def _dec_mode_state(w: lt.mode_state_t) -> ModeState:
     return ModeState(
-        profile=_enum(ProfileId, w.profile),
-        mode=_enum(TeleopMode, w.mode),
+        profile=enum_member(ProfileId, w.profile),
+        mode=enum_member(TeleopMode, w.mode),
         subsystems=w.subsystems,
         selected=w.selected,
         hover_button=w.hover_button,
@@ -175,14 +169,14 @@ def _dec_mode_state(w: lt.mode_state_t) -> ModeState:
 
 
 def _dec_estop(w: lt.estop_t) -> EStop:
-    return EStop(engaged=w.engaged, reason=_enum(EStopReason, w.reason), **_head(w))
+    return EStop(engaged=w.engaged, reason=enum_member(EStopReason, w.reason), **_head(w))
 
 
 def _dec_heartbeat(w: lt.heartbeat_t) -> Heartbeat:
     return Heartbeat(
-        state=_enum(DaemonState, w.state),
-        profile=_enum(ProfileId, w.profile),
-        mode=_enum(TeleopMode, w.mode),
+        state=enum_member(DaemonState, w.state),
+        profile=enum_member(ProfileId, w.profile),
+        mode=enum_member(TeleopMode, w.mode),
         fps=w.fps,
         latency_ms=w.latency_ms,
         track_ms=w.track_ms,
@@ -192,9 +186,9 @@ def _dec_heartbeat(w: lt.heartbeat_t) -> Heartbeat:
         camera_ok=w.camera_ok,
         dropped_frames=w.dropped_frames,
         errors=w.errors,
-        link=_enum(LinkStatus, w.link),
+        link=enum_member(LinkStatus, w.link),
         keyed=w.keyed,
-        model_variant=_enum(ModelVariant, w.model_variant),
+        model_variant=enum_member(ModelVariant, w.model_variant),
         **_head(w),
     )
 
@@ -211,7 +205,7 @@ def _dec_robot_state(w: lt.robot_state_t) -> RobotState:
         joint_positions=tuple(w.joint_positions),
         gripper_opening=w.gripper_opening,
         hand_positions=tuple(w.hand_positions),
-        watchdog=_enum(WatchdogState, w.watchdog),
+        watchdog=enum_member(WatchdogState, w.watchdog),
         estop_engaged=w.estop_engaged,
         ik_clamped=w.ik_clamped,
         task_success=w.task_success,
@@ -236,7 +230,13 @@ def _dec_robot_state(w: lt.robot_state_t) -> RobotState:
 class _Binding:
     __slots__ = ("decode", "encode", "fingerprint", "msg_type", "size", "wire_type")
 
-    def __init__(self, msg_type, wire_type, encode, decode) -> None:
+    def __init__(
+        self,
+        msg_type: type,
+        wire_type: Any,  # the lcm-gen class (protocol/lcmtypes)
+        encode: Callable[[Any, Any], None],
+        decode: Callable[[Any], Message],
+    ) -> None:
         self.msg_type = msg_type
         self.wire_type = wire_type
         self.encode = encode
@@ -298,7 +298,7 @@ class LcmCodec:
         wire = binding.wire_type()
         wire.header = _header(msg, self.session, nonce)
         binding.encode(msg, wire)
-        return wire.encode()
+        return bytes(wire.encode())
 
     @staticmethod
     def unpack(data: bytes, expected_type: type | None = None) -> LcmFrame:

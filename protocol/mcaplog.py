@@ -99,7 +99,7 @@ class McapLog:
             return
         self._closed = True
         try:
-            self._writer.finish()
+            self._writer.finish()  # type: ignore[no-untyped-call]  # unannotated in mcap
         finally:
             self._file.close()
 

@@ -7,7 +7,9 @@ range, NaN or inf raises `OutOfRange`; a wrongly sized tuple raises `Malformed`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import IntEnum
+from typing import Any, TypeVar
 
 from gesture_teleop.protocol.errors import Malformed, OutOfRange
 from gesture_teleop.protocol.messages import (
@@ -88,13 +90,36 @@ def check_enum(name: str, value: object, enum: type[IntEnum]) -> None:
         raise OutOfRange(f"{name}={value!r} is not a {enum.__name__}") from None
 
 
-def check_tuple(name: str, values: tuple, length: int, limits) -> None:
+Limits = tuple[float, float]
+
+
+E = TypeVar("E", bound=IntEnum)
+
+
+def enum_member(enum: type[E], value: float) -> E:
+    """The member of ``enum`` with this wire value; OutOfRange if there is none."""
+    try:
+        member: E = enum(int(value))
+    except ValueError:
+        raise OutOfRange(f"{value!r} is not a {enum.__name__}") from None
+    return member
+
+
+def check_tuple(
+    name: str, values: tuple[float, ...], length: int, limits: Limits | tuple[Limits, ...]
+) -> None:
     """`limits`: one (low, high) for every entry, or a tuple of them, one per entry."""
     if len(values) != length:
         raise Malformed(f"{name} has {len(values)} entries, expected {length}")
-    per_entry = limits if isinstance(limits[0], tuple) else (limits,) * length
+    per_entry = _per_entry(limits, length)
     for i, value in enumerate(values):
         check_real(f"{name}[{i}]", value, per_entry[i])
+
+
+def _per_entry(limits: Limits | tuple[Limits, ...], length: int) -> tuple[Limits, ...]:
+    if isinstance(limits[0], tuple):
+        return limits
+    return (limits,) * length
 
 
 def _check_header(msg: Message) -> None:
@@ -178,7 +203,8 @@ def _robot_state(m: RobotState) -> None:
     check_int("lease_holder", m.lease_holder, *SESSION)
 
 
-_CHECKS = {
+# keyed by the message type each one checks
+_CHECKS: dict[type, Callable[[Any], None]] = {
     BaseVelocity: _base_velocity,
     ArmTarget: _arm_target,
     Gripper: _gripper,

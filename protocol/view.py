@@ -90,7 +90,7 @@ def encode_view(frame: ViewFrame, session: int) -> bytes:
     wire.echo_hold_us = frame.echo_hold_us
     wire.jpeg_size = len(frame.jpeg)
     wire.jpeg = frame.jpeg
-    return wire.encode()
+    return bytes(wire.encode())
 
 
 def decode_view(data: bytes) -> ViewFrame:

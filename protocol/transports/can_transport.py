@@ -18,6 +18,7 @@ import socket
 import threading
 from collections import deque
 from collections.abc import Sequence
+from typing import Any
 
 import can
 from gesture_teleop.protocol.authority import CycleCounters, Gate
@@ -57,7 +58,7 @@ class CanTransport(Transport):
         channel: str = DEFAULT_CAN_CHANNEL,
         channel_prefix: str | None = None,  # LCM only; CAN uses fixed ids (one bus per robot)
         key: bytes | None = None,
-        **bus_options,
+        **bus_options: Any,
     ) -> None:
         if interface == "udp_multicast" and channel == DEFAULT_CAN_CHANNEL:
             channel = UDP_MULTICAST_DEFAULT_GROUP
@@ -86,16 +87,18 @@ class CanTransport(Transport):
         self._published_types: set[type] = set()
         self._auth_ids = {spec.frame_id for spec in self._auth.values()}
         self._skipped = False  # frames of our own types arrived since the last authenticator
-        self._fd = self._bus_fileno()
-        self._queue: deque[can.Message] = deque()
+        # None: undecodable bus input (counted as malformed)
+        self._queue: deque[can.Message | None] = deque()
         self._closed = threading.Event()
         self._thread: threading.Thread | None = None
-        if self._fd is None:
+        bus_fd = self._bus_fileno()
+        if bus_fd is None:  # no descriptor to wait on: a reader thread wakes a pipe
             self._wake_r, self._wake_w = os.pipe()
             os.set_blocking(self._wake_r, False)
             os.set_blocking(self._wake_w, False)
             self._thread = threading.Thread(target=self._read_loop, name="can-rx", daemon=True)
             self._thread.start()
+        self._fd = bus_fd if bus_fd is not None else self._wake_r  # what poll() waits on
 
     def _bus_fileno(self) -> int | None:
         try:
@@ -204,9 +207,8 @@ class CanTransport(Transport):
             return True, None
 
     def poll(self, timeout: float = 0.0) -> int:
-        wait_fd = self._fd if self._thread is None else self._wake_r
         if timeout > 0 and not self._queue:
-            select.select([wait_fd], [], [], timeout)
+            select.select([self._fd], [], [], timeout)
         if self._thread is not None:
             with contextlib.suppress(BlockingIOError):
                 while os.read(self._wake_r, 4096):
@@ -234,8 +236,8 @@ class CanTransport(Transport):
             return 0
         for _ in range(received.dropped):
             self._tally.count(BadMac("a frame set no authenticator covered"))
-        for error in received.refused:
-            self._count(error)
+        for refused in received.refused:
+            self._count(refused)
         dispatched = 0
         for msg, origin in received.messages:
             if not self._subscriptions.wants(type(msg)):
@@ -277,7 +279,7 @@ class CanTransport(Transport):
         log.debug("rejected: %s", error)
 
     def fileno(self) -> int:
-        return self._fd if self._thread is None else self._wake_r
+        return self._fd
 
     @property
     def rejects(self) -> RejectCounters:
@@ -297,7 +299,7 @@ class CanTransport(Transport):
 RECEIVE_BUFFER_BYTES = 4 << 20
 
 
-def _enlarge_receive_buffer(bus) -> None:
+def _enlarge_receive_buffer(bus: can.BusABC) -> None:
     """A bigger socket buffer, so a burst (or a flood) while we are busy drops nothing."""
     sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
     if sock is None:

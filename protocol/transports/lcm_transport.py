@@ -54,7 +54,7 @@ class LcmTransport(Transport):
         self.url = url or default_lcm_url()
         self.channel_prefix = channel_prefix
         try:
-            self._lc = lcm.LCM(self.url)
+            self._lc: lcm.LCM | None = lcm.LCM(self.url)
         except RuntimeError as error:
             raise OSError(
                 f"cannot open LCM at {self.url!r} ({error}); udpm needs a multicast route, "
@@ -68,13 +68,20 @@ class LcmTransport(Transport):
         self._receiver = LcmReceiver(
             channel_prefix, self._subscriptions, self._tally, self._published, self, self._codec
         )
-        self._lcm_subscription = None
+        self._lcm_subscription: lcm.LCMSubscription | None = None
         self._accepted = 0
-        self._channels = {}
+        self._channels: dict[type, str] = {}
         self._view_channel = channel_prefix + VIEW_CHANNEL
         self._view_request_channel = channel_prefix + VIEW_REQUEST_CHANNEL
         self._view_requested = -float("inf")  # monotonic time of the last view request heard
         self._view_listener: _ViewListener | None = None
+
+    @property
+    def _open(self) -> lcm.LCM:
+        """The LCM instance (a closed transport has none)."""
+        if self._lc is None:
+            raise OSError(f"the LCM transport on {self.url} is closed")
+        return self._lc
 
     @property
     def session(self) -> int:
@@ -87,17 +94,17 @@ class LcmTransport(Transport):
         if channel is None:
             channel = self._channels[msg_type] = channel_name(msg_type, self.channel_prefix)
             self._published.add(msg_type)
-        self._lc.publish(channel, self._codec.encode(msg, nonce=nonce, channel=channel))
+        self._open.publish(channel, self._codec.encode(msg, nonce=nonce, channel=channel))
 
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Send arbitrary bytes on a channel (tests and the flood tool)."""
-        self._lc.publish(channel, bytes(data))
+        self._open.publish(channel, bytes(data))
 
     def subscribe(self, callback: MessageCallback, types: tuple[type, ...] | None = None) -> None:
         self._subscriptions.add(callback, types)
         if self._lcm_subscription is None:
             pattern = re.escape(self.channel_prefix) + ".*"
-            self._lcm_subscription = self._lc.subscribe(pattern, self._on_message)
+            self._lcm_subscription = self._open.subscribe(pattern, self._on_message)
 
     def _on_message(self, channel: str, data: bytes) -> None:
         if channel == self._view_channel:
@@ -114,7 +121,7 @@ class LcmTransport(Transport):
         return time.monotonic() - self._view_requested < VIEW_WATCH_TIMEOUT_S
 
     def publish_view(self, frame: ViewFrame) -> None:
-        self._lc.publish(self._view_channel, encode_view(frame, self.session))
+        self._open.publish(self._view_channel, encode_view(frame, self.session))
 
     def subscribe_view(self, callback: ViewCallback) -> None:
         if self._view_listener is None:
@@ -125,17 +132,18 @@ class LcmTransport(Transport):
 
     def poll(self, timeout: float = 0.0) -> int:
         self._accepted = 0
-        fd = self._lc.fileno()
+        lc = self._open
+        fd = lc.fileno()
         ready, _, _ = select.select([fd], [], [], max(timeout, 0.0))
         handled = 0
         while ready and handled < MAX_MESSAGES_PER_POLL:
-            self._lc.handle()
+            lc.handle()
             handled += 1
             ready, _, _ = select.select([fd], [], [], 0.0)
         return self._accepted
 
     def fileno(self) -> int:
-        return self._lc.fileno()
+        return self._open.fileno()
 
     @property
     def rejects(self) -> RejectCounters:

@@ -264,9 +264,9 @@ class ZenohTransport(Transport):
         }
         # Zenoh side
         self._publishers: dict[type, zenoh.Publisher] = {}
-        self._subscribers: dict[type, zenoh.Subscriber] = {}
+        self._subscribers: dict[type, zenoh.Subscriber[None]] = {}  # callback subscribers
         self._view_publisher: zenoh.Publisher | None = None
-        self._view_subscriber: zenoh.Subscriber | None = None
+        self._view_subscriber: zenoh.Subscriber[None] | None = None
         self._view = ViewReceiver()
         self._token: zenoh.LivelinessToken | None = None
         self.announcement: RobotAnnouncement | None = None
@@ -340,7 +340,8 @@ class ZenohTransport(Transport):
     @property
     def view_watched(self) -> bool:
         """Whether any subscriber matches the view key (the robot renders only then)."""
-        return bool(self._view_pub().matching_status.matching)
+        # zenoh's stub types matching_status as bool; it is a MatchingStatus (.matching)
+        return bool(self._view_pub().matching_status.matching)  # type: ignore[attr-defined]
 
     # --- receive ----------------------------------------------------------------------
 
@@ -413,7 +414,7 @@ class ZenohTransport(Transport):
             old = self._token
             self._token = self._session.liveliness().declare_token(announcement.key)
             if old is not None:
-                old.undeclare()
+                old.undeclare()  # type: ignore[no-untyped-call]  # unannotated in zenoh's stub
             self.announcement = announcement
         return announcement
 
@@ -428,7 +429,7 @@ class ZenohTransport(Transport):
             self._closed = True
         _OPEN_SESSIONS.discard(self)
         with contextlib.suppress(Exception):
-            self._session.close()
+            self._session.close()  # type: ignore[no-untyped-call]  # unannotated in zenoh's stub
         os.close(self._wake_r)
         os.close(self._wake_w)
 
