@@ -1,8 +1,9 @@
-"""protocol/can_codec.py packs frames with cantools' private `Message._codecs["formats"]`
-(bitstruct's compiled little-endian format: one call per frame instead of cantools' generic
-encode path). This pins that private surface on the installed cantools, so an upgrade that
-moves it fails here with one clear message, and checks the installed version is inside the
-range pyproject.toml declares as tested."""
+"""protocol/can_codec.py packs frames with the bitstruct format that cantools'
+`cantools.database.utils.create_encode_decode_formats` compiles (what `Message.encode` runs
+inside: one call per frame instead of cantools' generic encode path). This pins that
+function on the installed cantools, so an upgrade that moves or changes it fails here with
+one clear message, and checks the installed version is inside the range pyproject.toml
+declares as tested."""
 
 from __future__ import annotations
 
@@ -18,9 +19,9 @@ from packaging.requirements import Requirement
 REPO = Path(__file__).resolve().parents[3]
 DB = cantools.database.load_file(str(DBC_PATH))
 CHANGED = (
-    f"cantools {version('cantools')} changed the private Message._codecs['formats'] that "
-    "protocol/can_codec.py reads: adapt the codec, or keep cantools below this version in "
-    "pyproject.toml"
+    f"cantools {version('cantools')} changed database.utils.create_encode_decode_formats, "
+    "which protocol/can_codec.py packs with: adapt the codec, or keep cantools below this "
+    "version in pyproject.toml"
 )
 
 
@@ -32,11 +33,13 @@ def test_installed_cantools_is_in_the_tested_range() -> None:
 
 
 @pytest.mark.parametrize("message", DB.messages, ids=lambda m: m.name)
-def test_private_formats_pack_like_the_public_encoder(message) -> None:
+def test_compiled_formats_pack_like_the_public_encoder(message) -> None:
     try:
-        little = message._codecs["formats"].little_endian
+        from cantools.database.utils import create_encode_decode_formats
+
+        little = create_encode_decode_formats(message.signals, message.length).little_endian
         pack, unpack = little.pack, little.unpack
-    except (AttributeError, KeyError, TypeError) as exc:
+    except (ImportError, AttributeError, KeyError, TypeError) as exc:
         pytest.fail(f"{CHANGED} ({type(exc).__name__}: {exc})")
     # raw values that fill each signal differently (and stay within its bits)
     raw = {s.name: (0x5A5A5A5A5A5A5A5A >> (i % 7)) & ((1 << s.length) - 1) for i, s in
