@@ -31,9 +31,9 @@ def setup_logging(level: str = "info", environ: Mapping[str, str] | None = None)
     """Configure the root logger once; returns "journal" or "stderr"."""
     environ = os.environ if environ is None else environ
     root = logging.getLogger()
-    for handler in list(root.handlers):
-        if getattr(handler, "_gesture_teleop", False):
-            root.removeHandler(handler)
+    for installed in list(root.handlers):
+        if getattr(installed, "_gesture_teleop", False):
+            root.removeHandler(installed)
     target = "stderr"
     handler: logging.Handler
     missing_journal = False
@@ -51,7 +51,7 @@ def setup_logging(level: str = "info", environ: Mapping[str, str] | None = None)
         handler = logging.StreamHandler(CurrentStderr())
     if target == "stderr":
         handler.setFormatter(logging.Formatter(FORMAT))
-    handler._gesture_teleop = True  # type: ignore[attr-defined]
+    handler._gesture_teleop = True  # type: ignore[attr-defined]  # ours: removed on re-setup
     root.addHandler(handler)
     root.setLevel(level.upper())
     if missing_journal:

@@ -20,6 +20,7 @@ import socket
 import sys
 import time
 from collections import deque
+from typing import Any
 
 from gesture_teleop.protocol.transports import add_transport_arguments
 from gesture_teleop.protocol.transports.can_transport import UDP_MULTICAST_DEFAULT_GROUP
@@ -73,7 +74,7 @@ def _flood_can(args, rng: random.Random) -> dict:
     import can
 
     channel = args.can_channel
-    options = {}
+    options: dict[str, Any] = {}
     if args.can_interface == "udp_multicast":
         options["fd"] = True  # also send FD-sized frames; receivers must refuse them
         if channel == "can0":

@@ -61,10 +61,10 @@ def lcm_cases(rng: random.Random, recorded: Sequence[tuple[str, bytes]]) -> Iter
         if kind == "replay":
             yield kind, channel, good, "stale_counter"
         elif kind == "mac":  # one bit of the MAC (or the echoed nonce) flipped
-            data = bytearray(good)
+            flipped = bytearray(good)
             bit = rng.randrange((MAC_OFFSET - 4) * 8, PAYLOAD_OFFSET * 8)
-            data[bit // 8] ^= 1 << (bit % 8)
-            yield kind, channel, bytes(data), "bad_mac"
+            flipped[bit // 8] ^= 1 << (bit % 8)
+            yield kind, channel, bytes(flipped), "bad_mac"
         elif kind == "truncated":
             yield kind, channel, good[: rng.randrange(len(good))], "malformed"
         elif kind == "oversized":
@@ -258,13 +258,12 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
             if i % good_every == good_every - 1:
                 send_good()
             kind, channel, data, expected = next(cases)
-            _feed(
-                report,
-                kind,
-                expected,
-                lambda c=channel, d=data: tx.publish_raw(c, d) or rx.poll(),
-                rx,
-            )
+
+            def deliver(c: str = channel, d: bytes = data) -> int:
+                tx.publish_raw(c, d)
+                return rx.poll()
+
+            _feed(report, kind, expected, deliver, rx)
         report.seconds = time.perf_counter() - start
     return report
 

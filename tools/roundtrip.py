@@ -227,7 +227,7 @@ def _ping(args: argparse.Namespace) -> int:
     cpu0 = time.process_time()
     for seq in range(first, first + args.rounds):
         stamp = time.time_ns() // 1000
-        cycle = [BaseVelocity(v=0.1, seq=seq, stamp_us=stamp)]
+        cycle: list[Message] = [BaseVelocity(v=0.1, seq=seq, stamp_us=stamp)]
         if args.cycle:
             cycle += [
                 ArmTarget(mode=ArmMode.CARTESIAN, ee_position=(0.4, 0.0, 0.3), seq=seq),

@@ -47,7 +47,7 @@ def operator_label(mediapipe_label: str, *, mirror: bool) -> Handedness:
     """Map MediaPipe's category name to the operator's hand (see module docstring)."""
     if mediapipe_label not in _OTHER:
         raise ValueError(f"unknown handedness label {mediapipe_label!r}")
-    label: Handedness = mediapipe_label  # type: ignore[assignment]
+    label: Handedness = mediapipe_label
     return _OTHER[label] if mirror else label
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
+from typing import Self
 
 from gesture_teleop.protocol.authority import Gate, Mac, MacGate
 from gesture_teleop.protocol.messages import Message, RejectCounters
@@ -87,7 +88,7 @@ class Transport(ABC):
         receive thread (never from `poll`): a view neither waits for nor delays commands."""
         raise NotImplementedError(f"the {self.name} transport carries no robot view")
 
-    def __enter__(self) -> Transport:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

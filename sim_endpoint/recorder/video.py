@@ -72,6 +72,8 @@ class VideoWriter:
         self.frames = 0
         self._container = av.open(str(self.path), "w")
         stream = self._container.add_stream(settings.codec, rate=fps, options=settings.options())
+        if not isinstance(stream, av.VideoStream):
+            raise ValueError(f"{settings.codec} is not a video codec")
         stream.width, stream.height, stream.pix_fmt = width, height, settings.pix_fmt
         stream.time_base = Fraction(1, fps)
         stream.codec_context.time_base = Fraction(1, fps)

@@ -310,7 +310,7 @@ def _parse_track(data: dict, where: str) -> Track:
     return Track(
         name=_get(data, "name", str, where),
         source=_get(data, "source", str, where),
-        source_hand=source_hand,  # type: ignore[arg-type]
+        source_hand=source_hand,
         gesture=gesture,
         anchor=anchor,
         keys=tuple(keys),
@@ -332,8 +332,8 @@ def _parse_background(data: dict, where: str) -> Background:
     if kind == "image" and not image:
         raise ReelScriptError(f"{where}: kind 'image' needs image = 'path/in/shared/data'")
     return Background(
-        kind=kind,  # type: ignore[arg-type]
-        color=color,  # type: ignore[arg-type]
+        kind=kind,
+        color=color,
         image=image,
         blur=float(_get(data, "blur", (int, float), where, default=0.0)),
         seed=_get(data, "seed", int, where, default=0),
