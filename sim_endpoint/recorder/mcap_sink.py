@@ -15,6 +15,7 @@ Log times are wall-clock nanoseconds, so a daemon log of the same session lines 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -44,7 +45,7 @@ class SimMcapLog:
         self.layout = layout
         self.jpeg_quality = jpeg_quality
         self._seq = 0
-        action_schema = {
+        action_schema: dict[str, Any] = {
             "type": "object",
             "title": f"gesture_teleop.Action.{layout.robot}",
             "properties": {"sim_time": {"type": "number"}}

@@ -137,7 +137,7 @@ class GhostIK:
             reached = self._link(self.tool)[0]
             error = float(np.linalg.norm(reached - np.asarray(target)))
             if error < best.error:
-                best = IKResult(arm_q, tuple(float(v) for v in reached), error)
+                best = IKResult(arm_q, _xyz(reached), error)
             if error < tolerance:
                 break
         return best
@@ -158,9 +158,7 @@ class GhostIK:
         flange_target = self._flange_target(target, hand_q)
         q = self._refine(seed, flange_target, DOWN_MATRIX, steps=2, rest=rest)
         reached = self._link(self.tool)[0]
-        return IKResult(
-            q, tuple(float(v) for v in reached), float(np.linalg.norm(reached - target))
-        )
+        return IKResult(q, _xyz(reached), float(np.linalg.norm(reached - target)))
 
     def _refine(self, arm_q, flange_target, down, steps: int = 3, rest=None, null_gain=0.1):
         """Damped least-squares steps on the flange pose (position and the down
@@ -202,3 +200,8 @@ class GhostIK:
         if lo is None or hi is None:
             return float(q)
         return float(min(max(q, lo), hi))
+
+
+def _xyz(point: np.ndarray) -> tuple[float, float, float]:
+    x, y, z = (float(v) for v in point)
+    return x, y, z
