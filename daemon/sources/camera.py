@@ -169,7 +169,7 @@ class CameraSource(GrabbedCapture):
             raise CameraUnavailable(f"camera {device}: /dev/video{device} does not exist")
         cap = self._open(device, open_timeout_s)
         if fourcc:
-            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*fourcc))
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*fourcc))
         if width:
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
         if height:

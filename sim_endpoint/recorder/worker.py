@@ -94,7 +94,7 @@ class Worker:
     def _end(self, record, reason: str, *, success: bool) -> None:
         if self.dataset is not None:
             self.dataset.end(success, reason)
-        if self.mcap is not None:
+        if self.mcap is not None and self.episode is not None:
             self.mcap.episode(
                 self.episode, "end", record.wall_ns, record.sim_time, reason=reason, success=success
             )

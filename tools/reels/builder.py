@@ -11,6 +11,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from gesture_teleop.daemon.perception.types import Handedness
 from gesture_teleop.tools.reels.compose import (
     paste,
     placement,
@@ -72,7 +73,7 @@ def build_reel(
         writer = cv2.VideoWriter(
             str(partial),
             cv2.CAP_FFMPEG,
-            cv2.VideoWriter_fourcc(*CODECS[out.suffix]),
+            cv2.VideoWriter.fourcc(*CODECS[out.suffix]),
             float(script.fps),
             script.size,
         )
@@ -202,7 +203,7 @@ def _cut_outs(script: ReelScript, data_dir: Path) -> dict[str, HandCutout]:
     return cutouts
 
 
-def _expected_label(track: Track, camera_mirrored: bool) -> str:
+def _expected_label(track: Track, camera_mirrored: bool) -> Handedness:
     hand = track.operator_hand
     if not camera_mirrored:
         return hand

@@ -16,6 +16,7 @@ import os
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -155,9 +156,11 @@ def annotate(data_dir: Path, paths: list[str], model_path: Path) -> dict:
         for path in paths:
             raw = (data_dir / path).read_bytes()
             bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise ValueError(f"{data_dir / path}: not an image OpenCV can decode")
             rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             result = landmarker.detect(mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb))
-            hands = []
+            hands: list[dict[str, Any]] = []
             detections = sorted(
                 zip(result.hand_landmarks, result.handedness, strict=True),
                 key=lambda item: -item[1][0].score,
