@@ -51,7 +51,7 @@ class VideoFileSource(FrameSource):
         if not self.path.is_file():
             raise SourceConfigError(f"video file not found: {self.path}")
         self._size = _resize_to(width, height)
-        self._cap = cv2.VideoCapture(str(self.path))
+        self._cap: cv2.VideoCapture | None = cv2.VideoCapture(str(self.path))
         if not self._cap.isOpened():
             self._cap.release()
             raise SourceConfigError(f"{self.path}: not a video OpenCV can decode")

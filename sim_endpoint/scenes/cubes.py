@@ -64,7 +64,7 @@ def make_box(client: int, size, mass: float, xyz, rgba, friction: float = OBJECT
     return body
 
 
-def touches_other_than(client: int, body: int, allowed: set[int]) -> bool:
+def touches_other_than(client: int, body: int, allowed: set[int | None]) -> bool:
     return any(c[2] not in allowed for c in p.getContactPoints(bodyA=body, physicsClientId=client))
 
 

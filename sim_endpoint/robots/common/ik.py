@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import pybullet as p
 
@@ -96,7 +97,7 @@ class ShadowIK:
         position-only target on a redundant arm: with a full pose there is none left, and
         PyBullet's null-space solver then converges poorly."""
         self._set(start)
-        kwargs = {"maxNumIterations": 100, "residualThreshold": 1e-5}
+        kwargs: dict[str, Any] = {"maxNumIterations": 100, "residualThreshold": 1e-5}
         if orientation is not None:
             kwargs["targetOrientation"] = orientation
         elif len(self.arm_joints) > 3:

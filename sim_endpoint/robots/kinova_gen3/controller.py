@@ -26,7 +26,7 @@ from gesture_teleop.protocol.messages import (
 from gesture_teleop.sim_endpoint.robots.base import RobotController, RobotReadout, RobotTargets
 from gesture_teleop.sim_endpoint.robots.kinova_gen3 import urdf_builder
 from gesture_teleop.sim_endpoint.robots.kinova_gen3.hands import HandModel
-from gesture_teleop.sim_endpoint.robots.kinova_gen3.ik import GhostIK, IKResult
+from gesture_teleop.sim_endpoint.robots.kinova_gen3.ik import GhostIK, IKResult, as_xyz
 
 if TYPE_CHECKING:
     from gesture_teleop.sim_endpoint.robots.kinova_gen3.config import KinovaGen3Config
@@ -157,7 +157,7 @@ class KinovaGen3Controller(RobotController):
             return
         if cmd.mode == ArmMode.CARTESIAN:
             if _finite(cmd.ee_position):
-                self._apply_cartesian(tuple(float(v) for v in cmd.ee_position))
+                self._apply_cartesian(as_xyz(cmd.ee_position))
             return
         target = self.arm_target.copy()
         for i in range(7):
@@ -209,7 +209,7 @@ class KinovaGen3Controller(RobotController):
         """Clamp: the farthest point toward `target`, on the straight line from where the
         tool is going now, that the arm reaches with the hand pointing down (bisection)."""
         start = self.cart_setpoint.copy()
-        best = IKResult(self.cart_joints, tuple(start), 0.0)
+        best = IKResult(self.cart_joints, as_xyz(start), 0.0)
         lo, hi = 0.0, 1.0
         for _ in range(CLAMP_BISECTIONS):
             mid = 0.5 * (lo + hi)
@@ -221,8 +221,8 @@ class KinovaGen3Controller(RobotController):
                 hi = mid
         return best
 
-    def _track_cartesian(self, dt: float) -> None:
-        delta = self.cart_goal - self.cart_setpoint
+    def _track_cartesian(self, goal: np.ndarray, dt: float) -> None:
+        delta = goal - self.cart_setpoint
         distance = float(np.linalg.norm(delta))
         accel = self.config.cartesian_acceleration
         # Trapezoidal speed profile: accelerate, cruise, brake to stop on the goal.
@@ -233,7 +233,7 @@ class KinovaGen3Controller(RobotController):
         )
         step = self.cart_speed * dt
         if distance <= max(step, 1e-5):
-            self.cart_setpoint = self.cart_goal.copy()
+            self.cart_setpoint = goal.copy()
             self.cart_speed = 0.0
             self.cart_joints = self.cart_goal_joints
             self.arm_target = np.array(self.cart_goal_joints)
@@ -294,7 +294,7 @@ class KinovaGen3Controller(RobotController):
     # -- stepping --------------------------------------------------------------------------
     def pre_step(self, dt: float) -> None:
         if self.cart_goal is not None:
-            self._track_cartesian(dt)
+            self._track_cartesian(self.cart_goal, dt)
         step = self.arm_velocity * dt
         self.arm_setpoint += np.clip(self.arm_target - self.arm_setpoint, -step, step)
         for i, actuator in enumerate(self.hand.actuators):

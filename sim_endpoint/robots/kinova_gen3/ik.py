@@ -12,6 +12,7 @@ resolved in the null space toward the home posture.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,7 +138,7 @@ class GhostIK:
             reached = self._link(self.tool)[0]
             error = float(np.linalg.norm(reached - np.asarray(target)))
             if error < best.error:
-                best = IKResult(arm_q, _xyz(reached), error)
+                best = IKResult(arm_q, as_xyz(reached), error)
             if error < tolerance:
                 break
         return best
@@ -158,7 +159,7 @@ class GhostIK:
         flange_target = self._flange_target(target, hand_q)
         q = self._refine(seed, flange_target, DOWN_MATRIX, steps=2, rest=rest)
         reached = self._link(self.tool)[0]
-        return IKResult(q, _xyz(reached), float(np.linalg.norm(reached - target)))
+        return IKResult(q, as_xyz(reached), float(np.linalg.norm(reached - target)))
 
     def _refine(self, arm_q, flange_target, down, steps: int = 3, rest=None, null_gain=0.1):
         """Damped least-squares steps on the flange pose (position and the down
@@ -202,6 +203,7 @@ class GhostIK:
         return float(min(max(q, lo), hi))
 
 
-def _xyz(point: np.ndarray) -> tuple[float, float, float]:
+def as_xyz(point: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of three floats."""
     x, y, z = (float(v) for v in point)
     return x, y, z
