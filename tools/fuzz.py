@@ -188,6 +188,8 @@ def _forge_out_of_range(rng: random.Random, codec: CanCodec, frame_id: int, good
     spec = codec.by_id[frame_id]
     candidates = []
     for signal in spec.db_message.signals:
+        if signal.maximum is None:  # teleop.dbc states every range (FrameSpec checks)
+            continue
         bits = signal.length - (1 if signal.is_signed else 0)
         raw_max = round((signal.maximum - signal.offset) / signal.scale)
         if raw_max < 2**bits - 1:
