@@ -3,7 +3,7 @@
 The photos stay in the shared data folder. ``sources.json`` next to this module records,
 for each photo, its sha256 and the hands MediaPipe (IMAGE mode, full model, no mirroring)
 found in it: the raw handedness label, its score and the 21 normalized landmarks. It is
-derived by ``python -m gesture_teleop.daemon.reels annotate`` and committed, so building a
+derived by ``python -m gesture_teleop.tools.reels annotate`` and committed, so building a
 reel needs no model and gives the same ground truth on every machine.
 """
 
@@ -16,6 +16,7 @@ import os
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -57,11 +58,18 @@ class SourceHand:
 
 
 def default_data_dir() -> Path:
-    """``$GESTURE_TELEOP_DATA``, else ``../shared/data`` next to the repository."""
-    override = os.environ.get(DATA_DIR_ENV)
-    if override:
-        return Path(override).expanduser()
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+    """The shared data folder named by ``$GESTURE_TELEOP_DATA`` (the tests, demo/ and bench/
+    set it, or pass ``data_dir``/``--data``). Never guessed from where this module is: an
+    installed package has no ``../shared`` beside it."""
+    named = os.environ.get(DATA_DIR_ENV)
+    if not named:
+        raise ReelDataError(
+            f"no shared data folder: give --data DIR (data_dir=...) or set ${DATA_DIR_ENV}"
+        )
+    folder = Path(named).expanduser()
+    if not folder.is_dir():
+        raise ReelDataError(f"${DATA_DIR_ENV} is {named}, which is not a folder")
+    return folder
 
 
 @cache
@@ -70,7 +78,7 @@ def _index(sources_file: Path) -> dict[tuple[str, str], SourceHand]:
         data = json.loads(sources_file.read_text())
     except FileNotFoundError:
         raise ReelDataError(
-            f"{sources_file} missing: run `python -m gesture_teleop.daemon.reels annotate`"
+            f"{sources_file} missing: run `python -m gesture_teleop.tools.reels annotate`"
         ) from None
     if data.get("format") != SOURCES_FORMAT:
         raise ReelDataError(f"{sources_file}: format is not {SOURCES_FORMAT}")
@@ -98,7 +106,7 @@ def source_hand(path: str, label: Handedness, *, sources_file: Path = SOURCES_FI
         detail = f"it has {found}" if found else "the photo is not annotated"
         raise ReelDataError(
             f"no {label} hand for {path} in {sources_file.name} ({detail}); run "
-            "`python -m gesture_teleop.daemon.reels annotate` after adding photos"
+            "`python -m gesture_teleop.tools.reels annotate` after adding photos"
         ) from None
 
 
@@ -148,9 +156,11 @@ def annotate(data_dir: Path, paths: list[str], model_path: Path) -> dict:
         for path in paths:
             raw = (data_dir / path).read_bytes()
             bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise ValueError(f"{data_dir / path}: not an image OpenCV can decode")
             rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             result = landmarker.detect(mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb))
-            hands = []
+            hands: list[dict[str, Any]] = []
             detections = sorted(
                 zip(result.hand_landmarks, result.handedness, strict=True),
                 key=lambda item: -item[1][0].score,

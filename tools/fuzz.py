@@ -61,10 +61,10 @@ def lcm_cases(rng: random.Random, recorded: Sequence[tuple[str, bytes]]) -> Iter
         if kind == "replay":
             yield kind, channel, good, "stale_counter"
         elif kind == "mac":  # one bit of the MAC (or the echoed nonce) flipped
-            data = bytearray(good)
+            flipped = bytearray(good)
             bit = rng.randrange((MAC_OFFSET - 4) * 8, PAYLOAD_OFFSET * 8)
-            data[bit // 8] ^= 1 << (bit % 8)
-            yield kind, channel, bytes(data), "bad_mac"
+            flipped[bit // 8] ^= 1 << (bit % 8)
+            yield kind, channel, bytes(flipped), "bad_mac"
         elif kind == "truncated":
             yield kind, channel, good[: rng.randrange(len(good))], "malformed"
         elif kind == "oversized":
@@ -188,6 +188,8 @@ def _forge_out_of_range(rng: random.Random, codec: CanCodec, frame_id: int, good
     spec = codec.by_id[frame_id]
     candidates = []
     for signal in spec.db_message.signals:
+        if signal.maximum is None:  # teleop.dbc states every range (FrameSpec checks)
+            continue
         bits = signal.length - (1 if signal.is_signed else 0)
         raw_max = round((signal.maximum - signal.offset) / signal.scale)
         if raw_max < 2**bits - 1:
@@ -228,8 +230,8 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
     """Feed `n_cases` bad LCM messages through a real in-process transport's receive loop."""
     from gesture_teleop.protocol.channels import channel_name
     from gesture_teleop.protocol.lcm_codec import LcmCodec
-    from gesture_teleop.protocol.roundtrip import sample_messages
     from gesture_teleop.protocol.transports.inproc import InprocTransport
+    from gesture_teleop.tools.roundtrip import sample_messages
 
     rng = random.Random(seed)
     bus = f"fuzz-{seed}-{rng.getrandbits(32)}"
@@ -258,13 +260,12 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
             if i % good_every == good_every - 1:
                 send_good()
             kind, channel, data, expected = next(cases)
-            _feed(
-                report,
-                kind,
-                expected,
-                lambda c=channel, d=data: tx.publish_raw(c, d) or rx.poll(),
-                rx,
-            )
+
+            def deliver(c: str = channel, d: bytes = data) -> int:
+                tx.publish_raw(c, d)
+                return rx.poll()
+
+            _feed(report, kind, expected, deliver, rx)
         report.seconds = time.perf_counter() - start
     return report
 
@@ -272,8 +273,8 @@ def fuzz_lcm(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
 def fuzz_can(n_cases: int, seed: int = 0, good_every: int = 20) -> FuzzReport:
     """Feed `n_cases` bad CAN frames through a real CanTransport's receive loop."""
     import can
-    from gesture_teleop.protocol.roundtrip import sample_messages
     from gesture_teleop.protocol.transports.can_transport import CanTransport
+    from gesture_teleop.tools.roundtrip import sample_messages
 
     rng = random.Random(seed)
     report = FuzzReport("can")
