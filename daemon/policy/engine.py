@@ -13,6 +13,14 @@
 Holding means repeating the last target with ``valid=True``. Before a profile
 has ever produced a target, the held value is the message with ``valid=False``
 ("no information"), so nothing is sent home on its own.
+
+Robot feedback is an input like the observation (`sync_robot_state`, called by the loop
+with each RobotState it hears): the robot's measured joints seed every held target, so
+the first arm command is where the arm is. Until a state has been synced (unless
+``safety.assume_start_pose``), and whenever the robot does not follow this daemon (no
+lease, or it awaits a zero after a watchdog trip, an e-stop release or a lease change),
+no target mode engages and the targets are re-seeded from each state: their outputs go
+back to "no information", so nothing the robot did not measure is ever sent.
 """
 
 from __future__ import annotations
@@ -72,6 +80,10 @@ class SafetyConfig:
     jump_threshold: float = 0.15  # image height units per frame
     jump_max_rejections: int = 10  # then the hand counts as new: disengage
     min_hand_score: float = 0.5  # tracker handedness confidence to use a hand
+    # Before any RobotState: False (default) holds every target (arm modes do not
+    # engage); True starts them from the profile's start pose (arm.start, ee_home, ...),
+    # for a robot that gives no feedback. A state, once heard, seeds them either way.
+    assume_start_pose: bool = False
     estop: EStopGestureConfig = field(default_factory=EStopGestureConfig)
     engage: EngageConfig = field(default_factory=EngageConfig)
 
@@ -130,6 +142,9 @@ class ProfilePolicy(TeleopPolicy):
         self.last_hand: HandJoints | None = self._initial_hand()
         self.last_base: BaseVelocity | None = self._initial_base()
         self.mode_state = ModeState(profile=self.profile_id, mode=self._idle_mode())
+        self.robot: RobotState | None = None  # the latest state synced (None: none yet)
+        self.measured = False  # the held targets were seeded from a RobotState
+        self.robot_follows = True  # the robot takes this daemon's commands (the loop says)
 
     # ----- what each profile provides -------------------------------------------------------
     def _initial_base(self) -> BaseVelocity | None:
@@ -157,8 +172,51 @@ class ProfilePolicy(TeleopPolicy):
     def _disengage(self) -> None:
         """Drop every clutch (origins, modes, pickups): the next motion needs a fresh onset."""
 
-    def sync_robot_state(self, state: RobotState) -> None:
-        """Optional: seed held targets from robot feedback before the first command."""
+    def _seed(self, state: RobotState) -> bool:
+        """Set the held targets from the robot's measured state: the values modes start
+        from (joints, end effector, hand closures) and every target output back to "no
+        information"; drop the target modes. False: the state lacks what this profile
+        needs (another robot's), nothing changed."""
+        return True
+
+    def _driving_targets(self) -> bool:
+        """A target mode (arm, hand) follows a hand right now."""
+        return False
+
+    # ----- robot feedback -------------------------------------------------------------------
+    def sync_robot_state(self, state: RobotState | None, *, in_control: bool = True) -> None:
+        """Robot feedback in: ``state`` the latest RobotState (None: the robot is not heard),
+        ``in_control`` whether it takes this daemon's commands (it holds the lease and the
+        robot is armed). The first usable state seeds the held targets (one that arrives
+        while an assumed start pose is being driven waits until the operator lets go);
+        while the robot does not follow, every state re-seeds them (it may have been moved
+        by someone else, or it holds where a trip stopped it) and target modes stay off."""
+        self.robot_follows = in_control and state is not None
+        if state is None or not state.valid:
+            return
+        self.robot = state
+        if in_control and (self.measured or self._driving_targets()):
+            return
+        if self._seed(state):
+            self.measured = True
+
+    @property
+    def targets_known(self) -> bool:
+        """Target modes may engage: the held targets are where the robot is (measured, or
+        assumed by ``safety.assume_start_pose``) and the robot follows this daemon."""
+        known = self.measured or self.safety.assume_start_pose
+        return known and self.robot_follows
+
+    @property
+    def hold_reason(self) -> str:
+        """Why target modes hold (for the operator), "" when they may engage."""
+        if not self.robot_follows:
+            return "the robot does not follow this daemon"
+        if self.measured or self.safety.assume_start_pose:
+            return ""
+        if self.robot is None:
+            return "waiting for the robot's state"
+        return "the robot's state does not fit this profile"
 
     # ----- TeleopPolicy -----------------------------------------------------------------------
     def step(self, obs: Observation) -> Commands:
@@ -206,6 +264,11 @@ class ProfilePolicy(TeleopPolicy):
         self.tracks.block()  # a gesture still shown from before must be released first
         self.estop_detector.reset()
         self.mode_state = ModeState(profile=self.profile_id, mode=self._idle_mode())
+        if self.robot is not None:
+            # the robot braked where it was and holds there: the targets held from before
+            # the e-stop are stale, so the reset carries none and the next state re-seeds
+            self.measured = False
+            self._seed(self.robot)
         commands = self._commands()
         return replace(commands, estop=EStop(engaged=False, reason=EStopReason.NONE))
 

@@ -157,7 +157,6 @@ class HuskyVx300Policy(ProfilePolicy):
         self.lower = np.array(config.kinematics.joint_lower)
         self.upper = np.array(config.kinematics.joint_upper)
         self.q = np.array(config.arm.start, dtype=float)  # the held joint target
-        self.has_target = False
         self.drive_engaged = False
         self.drive_origin = np.zeros(2)
         self.drive_anchor = Anchor()
@@ -182,11 +181,23 @@ class HuskyVx300Policy(ProfilePolicy):
     def _initial_gripper(self) -> Gripper:
         return Gripper(action=GripperAction.OPEN, opening=1.0, valid=False)
 
-    def sync_robot_state(self, state: RobotState) -> None:
-        if not self.has_target and state.valid and state.n_joints >= N_JOINTS:
-            q = np.array(state.joint_positions[:N_JOINTS], dtype=float)
-            if np.all(np.isfinite(q)):
-                self.q = np.clip(q, self.lower, self.upper)
+    def _seed(self, state: RobotState) -> bool:
+        """The arm's measured joints become the held joint target (the next arm mode starts
+        there); the arm and gripper outputs go back to "no information" (the robot holds
+        what it has: a stale OPEN or CLOSE is never sent again)."""
+        if state.n_joints != N_JOINTS:
+            return False
+        q = np.array(state.joint_positions[:N_JOINTS], dtype=float)
+        if not np.all(np.isfinite(q)):
+            return False
+        self.q = np.clip(q, self.lower, self.upper)
+        self.arm_mode = None
+        self.last_arm = self._initial_arm()
+        self.last_gripper = self._initial_gripper()
+        return True
+
+    def _driving_targets(self) -> bool:
+        return self.arm_mode is not None
 
     # ----- per frame ----------------------------------------------------------------------------
     def _control(
@@ -260,7 +271,9 @@ class HuskyVx300Policy(ProfilePolicy):
         if changing(right):
             return  # the hand is changing gesture: the old mode stops following it, holds
         gesture = right.gesture
-        ready = self.tracks.may_engage("Right", right)
+        # nothing the right hand commands engages before the robot's joints are known, or
+        # while the robot does not follow this daemon (engine.ProfilePolicy.targets_known)
+        ready = self.tracks.may_engage("Right", right) and self.targets_known
         if gesture in GRIPPER_ACTIONS:
             self.arm_mode = None  # OpenPalm (and ClosedFist) also end any arm mode
             action = GRIPPER_ACTIONS[gesture]
@@ -307,7 +320,6 @@ class HuskyVx300Policy(ProfilePolicy):
             [slew(p, d, arm.joint_speed, dt) for p, d in zip(self.q, desired, strict=False)],
             dtype=float,
         )
-        self.has_target = True
         positions = tuple(float(v) for v in self.q) + (0.0,) * (MAX_ARM_JOINTS - N_JOINTS)
         self.last_arm = ArmTarget(
             mode=ArmMode.JOINT, joint_mask=JOINT_MASK, joint_positions=positions, valid=True

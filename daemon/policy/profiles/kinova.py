@@ -27,6 +27,7 @@ from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObse
 from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard
 from gesture_teleop.daemon.policy.config import ConfigError, check, check_positive, check_range
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
+from gesture_teleop.daemon.policy.fk_gen3 import GEN3_JOINTS, tool_position
 from gesture_teleop.daemon.policy.geometry import aspect_scaled
 from gesture_teleop.daemon.policy.limits import clamp, slew, slew_vector
 from gesture_teleop.daemon.policy.retarget import (
@@ -42,6 +43,7 @@ from gesture_teleop.protocol.messages import (
     ArmTarget,
     HandJoints,
     ProfileId,
+    RobotState,
     Subsystem,
     TeleopMode,
 )
@@ -142,6 +144,22 @@ class KinovaHandConfig:
 
 
 @dataclass
+class KinovaToolConfig:
+    """Where the commanded end effector (the hand's grasp centre) sits beyond the Gen3's
+    tool flange (daemon/policy/fk_gen3.py): what seeds the held target from the measured
+    joints. The defaults are the endpoint's RH8D (docs/ROBOT_KINOVA.md)."""
+
+    wrist_offset: float = 0.08  # m, flange -> the hand's wrist joints (or its palm), along z
+    wrist_joints: bool = True  # the hand has wrist yaw (z) then pitch (y) joints there
+    tool_point: Vec3 = (0.045, 0.0, 0.16)  # m, the grasp centre in the palm frame
+
+    def __post_init__(self) -> None:
+        check_range(self.wrist_offset, "wrist_offset", 0.0, 0.5)
+        for i in range(3):
+            check_range(self.tool_point[i], f"tool_point[{i}]", -0.5, 0.5)
+
+
+@dataclass
 class KinovaConfig:
     profile: str = "kinova_rh8d"
     hand: Literal["rh8d", "softhand"] = "rh8d"
@@ -149,6 +167,7 @@ class KinovaConfig:
     engage_gesture: Gesture = Gesture.OPEN_PALM
     arm: KinovaArmConfig = field(default_factory=KinovaArmConfig)
     fingers: KinovaHandConfig = field(default_factory=KinovaHandConfig)
+    tool: KinovaToolConfig = field(default_factory=KinovaToolConfig)
     calibration: Calibration = field(default_factory=Calibration)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -206,6 +225,41 @@ class KinovaPolicy(ProfilePolicy):
     def _initial_hand(self) -> HandJoints:
         return HandJoints(n_channels=self.n_channels, valid=False)
 
+    def _seed(self, state: RobotState) -> bool:
+        """The end effector the measured joints put the hand's grasp centre at (and the
+        RH8D's measured wrist angles) becomes the held target, the measured hand the held
+        closures; the arm and hand outputs go back to "no information"."""
+        n_arm = len(GEN3_JOINTS)
+        if state.n_joints != n_arm:
+            return False
+        joints = state.joint_positions[:n_arm]
+        hand = np.array(state.hand_positions[: self.n_channels], dtype=float)
+        if not (np.all(np.isfinite(joints)) and np.all(np.isfinite(hand))):
+            return False
+        tool = self.config.tool
+        wrist = None
+        if tool.wrist_joints:
+            wrist = (float(state.hand_positions[5]), float(state.hand_positions[6]))
+        ee = tool_position(
+            joints, wrist_offset=tool.wrist_offset, tool_point=tool.tool_point, wrist=wrist
+        )
+        if not np.all(np.isfinite(ee)):
+            return False
+        self.ee = np.array(ee)
+        self.origin_ee = self.ee.copy()
+        # the fingers' closures as measured; the wrist angles too, even past this profile's
+        # limits (the next command slews back inside them at wrist_speed: nothing jumps)
+        self.channels[: self.n_channels] = hand
+        self.channels[:5] = np.clip(self.channels[:5], 0.0, 1.0)
+        for which in HANDS:
+            self._release(which)
+        self.last_arm = self._initial_arm()
+        self.last_hand = self._initial_hand()
+        return True
+
+    def _driving_targets(self) -> bool:
+        return any(self.engaged_hands.values())
+
     def _control(
         self, obs: Observation, hands: dict[Handedness, HandObservation | None], dt: float
     ) -> None:
@@ -261,6 +315,8 @@ class KinovaPolicy(ProfilePolicy):
         if not self.engaged_hands[which]:
             if hand.gesture != self.config.engage_gesture or not self.tracks.may_engage(side, hand):
                 return None
+            if not self.targets_known:  # before the robot's joints, or it does not follow
+                return None
             self.engaged_hands[which] = True
             self.anchors[which].reset()
             self._capture(which, obs, hand)
@@ -279,7 +335,11 @@ class KinovaPolicy(ProfilePolicy):
             delta = wrist - self.origin_hand[source.hand]
             motion = float(delta[0]) if source.motion == 0 else float(-delta[1])
             target[axis] = self.origin_ee[axis] + source.sign * arm.gain[axis] * motion
-        target = np.clip(target, arm.workspace_min, arm.workspace_max)
+        # the workspace box, widened to where the arm is (a measured pose outside it):
+        # targets may stay there or come back inside, never go further out
+        lo = np.minimum(arm.workspace_min, self.ee)
+        hi = np.maximum(arm.workspace_max, self.ee)
+        target = np.clip(target, lo, hi)
         self.ee = np.array(slew_vector(self.ee, target, arm.ee_speed, dt))
         self.last_arm = ArmTarget(
             mode=ArmMode.CARTESIAN, ee_position=tuple(float(v) for v in self.ee), valid=True

@@ -107,7 +107,7 @@ class LevelConfig:
     hysteresis: float = 0.02  # level units beyond a boundary before the level changes
     speed: float = 0.1  # m/s of the joint target
     pickup_levels: float = 0.15  # re-engage when |measured - held| <= this (level units)
-    start: float = 0.0  # joint position assumed before any command (or from sync_robot_state)
+    start: float = 0.0  # joint position assumed (safety.assume_start_pose) until a RobotState
 
     robot_speed: ClassVar[float] = 1.0  # the joint's speed limit (m/s), set per joint
 
@@ -223,14 +223,30 @@ class StretchPolicy(ProfilePolicy):
     def _initial_gripper(self) -> Gripper:
         return Gripper(action=GripperAction.POSITION, opening=0.0, valid=False)
 
-    def sync_robot_state(self, state: RobotState) -> None:
-        if self.commanded_mask == 0 and state.valid and state.n_joints >= 2:
-            lift, ext = state.joint_positions[0], state.joint_positions[1]
-            if np.isfinite(lift) and np.isfinite(ext):
-                self.joints[LIFT] = clamp(lift, self.config.lift.lower, self.config.lift.upper)
-                self.joints[EXTENSION] = clamp(
-                    ext, self.config.extension.lower, self.config.extension.upper
-                )
+    def _seed(self, state: RobotState) -> bool:
+        """The measured lift and extension become the held joints (the levels the pickup
+        compares with), the measured gripper its held state; the arm and gripper outputs
+        go back to "no information" and every mode picks up again."""
+        if state.n_joints != N_JOINTS:
+            return False
+        lift, ext = state.joint_positions[LIFT], state.joint_positions[EXTENSION]
+        if not (np.isfinite(lift) and np.isfinite(ext) and np.isfinite(state.gripper_opening)):
+            return False
+        self.joints[LIFT] = clamp(lift, self.config.lift.lower, self.config.lift.upper)
+        self.joints[EXTENSION] = clamp(
+            ext, self.config.extension.lower, self.config.extension.upper
+        )
+        self.commanded_mask = 0
+        self.levels = [None, None]
+        grip = self.config.gripper
+        self.gripper_closed = state.gripper_opening < (grip.closed + grip.opened) / 2
+        self.picked = {}
+        self.last_arm = self._initial_arm()
+        self.last_gripper = self._initial_gripper()
+        return True
+
+    def _driving_targets(self) -> bool:
+        return any(self.picked.get(k) for k in (Subsystem.LIFT, Subsystem.ARM, Subsystem.GRIPPER))
 
     # ----- per frame ----------------------------------------------------------------------------
     def _pointer_hand(
@@ -317,12 +333,15 @@ class StretchPolicy(ProfilePolicy):
             self.last_base = BaseVelocity(0.0, 0.0, valid=True)
         elif pointer_ok:
             self._base(pointer, dt)
-        if self.active & (Subsystem.LIFT | Subsystem.ARM) and self._pose_accepted(obs):
+        # lift, extension and gripper pick up only once the robot's joints are known and
+        # while it follows this daemon (engine.ProfilePolicy.targets_known)
+        known = self.targets_known
+        if known and self.active & (Subsystem.LIFT | Subsystem.ARM) and self._pose_accepted(obs):
             if self.active & Subsystem.LIFT:
                 self._level(LIFT, self._lift_raw(obs), dt)
             if self.active & Subsystem.ARM:
                 self._level(EXTENSION, self._extension_raw(obs), dt)
-        if self.active & Subsystem.GRIPPER and pointer_ok:
+        if known and self.active & Subsystem.GRIPPER and pointer_ok:
             self._gripper(obs, pointer)
 
     def _base(self, pointer: HandObservation | None, dt: float) -> None:

@@ -24,7 +24,10 @@ def spec(gesture: Gesture, at, to=None, **kw) -> HandSpec:
 
 
 def fresh(profile: str, **overrides) -> TeleopPolicy:
-    return build_policy(profile, overrides or None)
+    """A profile's policy without a robot: the targets start from the profile's start pose
+    (``safety.assume_start_pose``, what these mapping tests measure from). Feedback: the
+    robot-feedback tests build theirs with `build_policy` and sync a RobotState."""
+    return build_policy(profile, {"safety.assume_start_pose": True, **overrides})
 
 
 def shrink(value: float, width: float) -> float:

@@ -250,15 +250,3 @@ def test_jump_is_rejected_by_holding_the_last_output():
     trace.hold(1.0, left=spec(G.CLOSED_FIST, (0.30, 0.15)))
     out = run(fresh("husky_vx300"), trace)
     assert out[-1][1].base.v == 0.0
-
-
-def test_sync_robot_state_seeds_the_first_mode_origin():
-    from gesture_teleop.protocol.messages import RobotState
-
-    policy = fresh("husky_vx300")
-    joints = (0.4, -0.3, 0.5, 0.2, -0.1)
-    policy.sync_robot_state(RobotState(n_joints=5, joint_positions=(*joints, 0.0, 0.0, 0.0)))
-    q = last(policy, right_mode(G.POINTING_UP, (0.65, 0.5), (0.65, 0.5))).arm.joint_positions
-    assert q[:5] == pytest.approx(joints)  # no displacement: the robot's own pose, no jump
-    policy.sync_robot_state(RobotState(n_joints=5, joint_positions=(0.0,) * 8))
-    assert policy.q[:5] == pytest.approx(joints)  # ignored once a target exists
