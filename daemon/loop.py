@@ -25,12 +25,19 @@ source, a stop signal, an exception anywhere in it, a fatal signal raised as
 
 Authority (daemon/robotlink.py, protocol/authority.py): the policy's commands go out only
 while the robot says this session holds the control lease and is armed. With no robot
-heard (so no nonce to echo) or another operator in control, the loop sends holds (a
-stopped base, the targets last sent; the policy keeps running, so the preview still
-shows the operator's gestures); the moment this daemon becomes the holder, and for as
-long as the robot awaits a zero/hold (after a watchdog trip, an e-stop reset or a lease
-change), it sends the policy's stop, which releases the clutch: motion always needs a
-fresh engagement.
+heard (so no nonce to echo) or another operator in control, the loop sends holds (the
+policy's `held()`: a stopped base, the held targets; the policy keeps running, so the
+preview still shows the operator's gestures); the moment this daemon becomes the holder,
+and for as long as the robot awaits a zero/hold (after a watchdog trip, an e-stop reset
+or a lease change), it sends the policy's stop, which releases the clutch: motion always
+needs a fresh engagement.
+
+Robot feedback: every RobotState heard goes to the policy (`sync_robot_state`, with
+whether the robot follows this daemon) and to the MCAP log. The policy seeds its held
+targets from the measured joints before the first arm command, and re-seeds them while
+the robot does not follow (so after a trip, a lease change or an e-stop reset no target
+from before is sent again); a robot that goes silent stops every target mode. What the
+robot says is in every Snapshot (STATUS=, the preview's robot panel, `/status.json`).
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from gesture_teleop.daemon.feeds import Feed, wall_us
 from gesture_teleop.daemon.perception.types import Frame, Observation
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
-from gesture_teleop.daemon.robotlink import STATUS_TEXT, RobotLink
+from gesture_teleop.daemon.robotlink import STATUS_TEXT, LinkView, RobotLink
 from gesture_teleop.daemon.stats import LoopStats
 from gesture_teleop.daemon.worker import Done, PerceptionWorker
 from gesture_teleop.protocol.authority import NO_KEY_WARNING
@@ -60,6 +67,7 @@ from gesture_teleop.protocol.messages import (
     LinkStatus,
     ModelVariant,
     ProfileId,
+    RobotState,
     TeleopMode,
 )
 from gesture_teleop.protocol.validation import DURATION_MS, FPS, HANDS_TRACKED, UINT32_MAX
@@ -123,6 +131,8 @@ class Snapshot:
     model: str = ""  # the hand model in use: full | lite | auto (still probing) | custom
     link: LinkStatus = LinkStatus.NO_ROBOT
     keyed: bool = False
+    robot: LinkView | None = None  # what the robot says (None: no robot link at all)
+    hold_reason: str = ""  # why the policy's target modes hold ("" when they may engage)
 
     @property
     def link_text(self) -> str:
@@ -160,15 +170,18 @@ class Snapshot:
         )
 
     def status_line(self) -> str:
+        robot = f"robot={self.link_text}" if self.robot is None else self.robot.summary()
         line = (
             f"{self.state.name.lower()} {self.profile_name} mode={self.mode.name.lower()} "
             f"fps={self.fps:.1f} latency={self.latency_ms:.0f}ms track={self.track_ms:.0f}ms "
             f"hands={self.hands_tracked} camera={'ok' if self.camera_ok else 'FAULT'} "
-            f"dropped={self.dropped_frames} errors={self.errors} robot={self.link_text}"
+            f"dropped={self.dropped_frames} errors={self.errors} {robot}"
             + (f" model={self.model}" if self.model else "")
         )
-        if self.link is LinkStatus.NO_ROBOT:
+        if self.robot is None and self.link is LinkStatus.NO_ROBOT:
             line += " (holds only)"
+        if self.hold_reason:
+            line += f" | targets hold: {self.hold_reason}"
         return line if self.keyed else f"{line} | {NO_KEY_WARNING}"
 
 
@@ -256,6 +269,9 @@ class TeleopLoop:
         # than a command period (daemon/worker.py); the policy stays on this thread.
         self.worker = PerceptionWorker(perceive) if threaded_perception else None
         self._submitted_at = 0.0
+        self._robot_heard = False  # the policy was last told the robot is heard
+        if link is not None:
+            link.add_listener(self._on_robot_state)
 
     # -- one frame ------------------------------------------------------------------------
 
@@ -356,11 +372,46 @@ class TeleopLoop:
 
     def _authority(self, now: float) -> LinkStatus:
         """The link's status, logged when it changes."""
+        self._check_silence()
         status = self.link_status(now)
         if status is not self._link_status:
             self._log_link(status)
             self._link_status = status
         return status
+
+    def _on_robot_state(self, state: RobotState) -> None:
+        """Each RobotState heard (from the link's poll): into the policy, which seeds its
+        held targets from it, with whether the robot follows this daemon; into the log."""
+        assert self.link is not None
+        following = self.link.status() is LinkStatus.HOLDER
+        self._robot_heard = True
+        self._sync_policy(state, following)
+        robot_state = getattr(self.recorder, "robot_state", None)
+        if robot_state is not None:
+            robot_state(state)
+
+    def _sync_policy(self, state: RobotState | None, following: bool) -> None:
+        try:
+            self.policy.sync_robot_state(state, in_control=following)
+        except Exception as exc:  # a policy bug: its targets stay blocked, the loop goes on
+            self.errors += 1
+            log.error("robot state not taken by the policy: %s", exc, exc_info=True)
+            self.policy.sync_robot_state(None, in_control=False)
+
+    def _poll_robot(self, timeout: float = 0.0) -> None:
+        """Take in what the robot sent; tell the policy when the robot falls silent (its
+        target modes stop: nothing it measured is recent)."""
+        assert self.link is not None
+        self.link.poll(timeout)
+        self._check_silence()
+
+    def _check_silence(self) -> None:
+        """A robot heard before and silent now: the policy is told (its targets from before
+        are stale). Also checked right before each decision, so a loop that was frozen
+        (SIGSTOP, a stall) never sends a target from before the silence."""
+        if self.link is not None and self._robot_heard and not self.link.heard():
+            self._robot_heard = False
+            self._sync_policy(None, False)
 
     def _take_the_lease(self, timeout_s: float = ROBOT_WAIT_S) -> None:
         """Before the first frame: hear the robot and take its lease with a hold, so that
@@ -371,7 +422,7 @@ class TeleopLoop:
         deadline = time.monotonic() + timeout_s
         next_hold = 0.0
         while not self.flags.stop_requested and (left := deadline - time.monotonic()) > 0:
-            self.link.poll(min(left, 0.02))
+            self._poll_robot(min(left, 0.02))
             status = self._authority(self.clock())
             if status is LinkStatus.HOLDER:
                 self._was_holder = True
@@ -382,15 +433,10 @@ class TeleopLoop:
                 next_hold = time.monotonic() + 1.0 / self.settings.command_rate_hz
 
     def _holds(self, now: float) -> Commands:
-        """Holds that leave the policy alone: the last set sent with the base stopped (the
-        policy's own stop before anything was sent)."""
-        last = self._last_sent
-        if last is None:
-            return self.policy.stop(self.policy_time(now))
-        base = None if last.base is None else BaseVelocity(0.0, 0.0, valid=True)
-        return Commands(
-            base=base, arm=last.arm, gripper=last.gripper, hand=last.hand, mode=last.mode
-        )
+        """Holds that leave the policy alone: its `held()` (a stopped base, mode idle, the
+        held targets, which the policy re-seeds from the robot's state while the robot
+        does not follow: when they take a free lease, nothing stale moves)."""
+        return self.policy.held()
 
     def _log_link(self, status: LinkStatus) -> None:
         if self.link is None:
@@ -425,6 +471,8 @@ class TeleopLoop:
             model=getattr(self.perceive, "model_variant", ""),
             link=self.link_status(now),
             keyed=self.publisher.transport.keyed,
+            robot=None if self.link is None else self.link.view(),
+            hold_reason=getattr(self.policy, "hold_reason", ""),
         )
 
     def policy_time(self, now: float) -> float:
@@ -473,7 +521,7 @@ class TeleopLoop:
         self._take_the_lease()
         while not self.flags.stop_requested:
             if self.link is not None:
-                self.link.poll()
+                self._poll_robot()
             if self.flags.take_reload() and self.on_reload is not None:
                 self.on_reload(self)
             engage, reset = self.flags.take_estop()

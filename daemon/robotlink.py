@@ -4,8 +4,9 @@
 the latest state and its age, the nonce to echo (0 when none was heard recently), whether
 this session holds the control lease, whether another operator has it, whether the robot
 waits for a zero/hold, and a short status. It holds no policy: the loop decides what to
-send from it (daemon/loop.py), the preview draws it, and later workstreams seed held arm
-targets from `latest.joint_positions`.
+send from it and feeds each state to the policy (which seeds its held targets from the
+measured joints) and to the MCAP log (`add_listener`); `view()` is what the operator is
+shown (the preview's robot panel, `/status.json`, STATUS=; daemon/loop.py).
 """
 
 from __future__ import annotations
@@ -14,7 +15,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from gesture_teleop.protocol.messages import LinkStatus, RobotState
+from gesture_teleop.protocol.messages import (
+    REJECT_FIELDS,
+    LinkStatus,
+    RobotState,
+    WatchdogState,
+)
 from gesture_teleop.protocol.transports.base import Transport
 
 #: A nonce heard longer ago than this is not echoed: the robot accepts a nonce until
@@ -31,15 +37,24 @@ STATUS_TEXT = {
 }
 
 
+WATCHDOG_TEXT = {
+    WatchdogState.OK: "ok",
+    WatchdogState.TRIPPED: "TRIPPED",
+    WatchdogState.NEVER_COMMANDED: "never commanded",
+}
+
+
 @dataclass(frozen=True, slots=True)
 class LinkView:
-    """One consistent reading of the link (for the heartbeat, STATUS= and the preview)."""
+    """One consistent reading of the link: what the operator is told about the robot
+    (heartbeat `link`, STATUS=, the preview's robot panel, `/status.json`)."""
 
     status: LinkStatus
     nonce: int  # what the next command echoes (0: none)
     state: RobotState | None  # the latest RobotState, however old
     age_s: float | None  # since it was heard; None: never
     robot_keyed: bool | None  # the robot checks MACs with a key (None: not heard)
+    session: int = 0  # this daemon's session (whose lease "this daemon" means)
 
     @property
     def text(self) -> str:
@@ -49,6 +64,75 @@ class LinkView:
     def commands_obeyed(self) -> bool:
         """The robot takes this daemon's motion commands (it holds the lease, armed)."""
         return self.status is LinkStatus.HOLDER
+
+    @property
+    def silent_s(self) -> float | None:
+        """How long the robot has been silent, once it is (no state for STALE_AFTER_S);
+        None while it is heard or before it ever was."""
+        if self.status is LinkStatus.NO_ROBOT and self.age_s is not None:
+            return self.age_s
+        return None
+
+    @property
+    def lease(self) -> str:
+        """Who holds the robot's control lease: this daemon, another operator, free; "" not
+        known (no robot heard recently)."""
+        state = self.state
+        if state is None or self.status is LinkStatus.NO_ROBOT:
+            return ""
+        if state.lease_holder == 0:
+            return "free"
+        return "this daemon" if state.lease_holder == self.session else "another operator"
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """The robot's refusal counters that are not zero, by reason."""
+        if self.state is None:
+            return {}
+        counters = self.state.rejected
+        return {name: getattr(counters, name) for name in REJECT_FIELDS if getattr(counters, name)}
+
+    def summary(self) -> str:
+        """One line for STATUS= and the log."""
+        if self.state is None:
+            return "robot=no robot heard (holds only)"
+        if self.silent_s is not None:
+            return f"robot=SILENT for {self.silent_s:.1f} s (holds only)"
+        state = self.state
+        rejected = sum(self.rejected.values())
+        return (
+            f"robot={self.text} lease={self.lease.replace(' ', '-')} "
+            f"watchdog={WATCHDOG_TEXT[state.watchdog].replace(' ', '-')} "
+            f"estop={'ENGAGED' if state.estop_engaged else 'off'} rejected={rejected} "
+            f"task={'done' if state.task_success else 'no'}"
+        )
+
+    def as_dict(self) -> dict:
+        """`/status.json` ``robot_state`` (and the MCAP status): JSON-ready."""
+        state = self.state
+        out: dict = {
+            "link": self.status.name,
+            "text": self.text,
+            "heard": state is not None,
+            "age_s": None if self.age_s is None else round(self.age_s, 3),
+            "silent_s": None if self.silent_s is None else round(self.silent_s, 3),
+            "lease": self.lease,
+            "keyed": self.robot_keyed,
+        }
+        if state is not None:
+            out.update(
+                watchdog=state.watchdog.name,
+                estop_engaged=state.estop_engaged,
+                awaiting_zero=state.awaiting_zero,
+                task_success=state.task_success,
+                ik_clamped=state.ik_clamped,
+                rejected=self.rejected,
+                rejected_total=state.rejected.total,
+                base=[round(state.base_x, 4), round(state.base_y, 4), round(state.base_yaw, 4)],
+                joints=[round(q, 4) for q in state.joint_positions[: state.n_joints]],
+                gripper_opening=round(state.gripper_opening, 3),
+            )
+        return out
 
 
 class RobotLink:
@@ -67,12 +151,20 @@ class RobotLink:
         self._latest: RobotState | None = None
         self._heard_at: float | None = None
         self.states_heard = 0
+        self._listeners: list[Callable[[RobotState], None]] = []
         transport.subscribe(self._on_state, (RobotState,))
+
+    def add_listener(self, callback: Callable[[RobotState], None]) -> None:
+        """Call `callback(state)` for every RobotState heard (from `poll`, after the link
+        has taken it in, so `status()` already says what it means)."""
+        self._listeners.append(callback)
 
     def _on_state(self, msg: RobotState) -> None:
         self._latest = msg
         self._heard_at = self.clock()
         self.states_heard += 1
+        for callback in self._listeners:
+            callback(msg)
 
     def poll(self, timeout: float = 0.0) -> None:
         """Take in what the transport has received, waiting up to `timeout` s for it."""
@@ -136,4 +228,5 @@ class RobotLink:
             state=state,
             age_s=self.age(now),
             robot_keyed=None if state is None else state.keyed,
+            session=self.session,
         )

@@ -391,6 +391,8 @@ def _run(
         except BaseException:
             emergency_stop(publisher, policy, config.loop.stop_repeats, notifier)
             raise
+        if preview is not None:
+            preview.live_robot = lambda: (link.view(), getattr(loop.policy, "hold_reason", ""))
         log.info(
             "running: source=%s profile=%s transport=%s rate=%.0f Hz model=%s",
             config.source.spec,

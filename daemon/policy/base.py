@@ -17,6 +17,7 @@ from gesture_teleop.protocol.messages import (
     Gripper,
     HandJoints,
     ModeState,
+    RobotState,
 )
 
 
@@ -56,3 +57,14 @@ class TeleopPolicy(ABC):
     @abstractmethod
     def reset_estop(self, t: float) -> Commands:
         """Explicitly release a latched e-stop (the policy returns to idle)."""
+
+    @abstractmethod
+    def held(self) -> Commands:
+        """What holding looks like now, without changing anything: base stopped, the held
+        targets, mode idle (the loop sends it while the robot does not take this daemon's
+        commands)."""
+
+    @abstractmethod
+    def sync_robot_state(self, state: RobotState | None, *, in_control: bool = True) -> None:
+        """Robot feedback in: the latest RobotState (None: none heard recently) and whether
+        the robot takes this daemon's commands."""

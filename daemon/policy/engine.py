@@ -192,6 +192,11 @@ class ProfilePolicy(TeleopPolicy):
         while the robot does not follow, every state re-seeds them (it may have been moved
         by someone else, or it holds where a trip stopped it) and target modes stay off."""
         self.robot_follows = in_control and state is not None
+        if state is None and self.measured and self.robot is not None:
+            # silent: the robot may move (another operator, a restart) without this daemon
+            # hearing it, so what was seeded is stale; re-seeded when it is heard again
+            self.measured = False
+            self._seed(self.robot)
         if state is None or not state.valid:
             return
         self.robot = state
@@ -271,6 +276,13 @@ class ProfilePolicy(TeleopPolicy):
             self._seed(self.robot)
         commands = self._commands()
         return replace(commands, estop=EStop(engaged=False, reason=EStopReason.NONE))
+
+    def held(self) -> Commands:
+        base = None if self.last_base is None else BaseVelocity(0.0, 0.0, valid=True)
+        mode = self.mode_state
+        if mode.mode != TeleopMode.ESTOP:
+            mode = replace(mode, mode=self._idle_mode(), subsystems=0, dwell_progress=0.0)
+        return replace(self._commands(), base=base, mode=mode)
 
     # ----- helpers ----------------------------------------------------------------------------
     def _advance(self, t: float) -> float:

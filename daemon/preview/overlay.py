@@ -7,8 +7,10 @@ operator's right is the image's left, so a webcam in front of the operator shows
 view with the menu where their fingertip points.
 
 Text sits in panels (:class:`Panel`): lines with one colour, anchored to a corner. The
-status and command panel is bottom-left (the stretch menu buttons use the top row and the
-bottom-right corner); further panels (the robot's state, issue 14) stack on the right.
+status and command panel is top-left, or bottom-left under the stretch menu (its buttons
+use the top row and the bottom-right corner); the robot's state (:func:`robot_panel`: who
+has control, watchdog, e-stop, refusals, task success, a silent robot, why the arm
+holds) stacks on the right, below the menu row or the status panel.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ POSE_ARMS = ((11, 13), (13, 15), (12, 14), (14, 16), (11, 12))
 COLORS = {"Left": (255, 160, 0), "Right": (0, 200, 255)}  # BGR
 WHITE, GREEN, RED, GREY = (255, 255, 255), (60, 220, 60), (60, 60, 255), (90, 90, 90)
 YELLOW = (60, 220, 240)
+GREY_TEXT = (200, 200, 200)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -174,12 +177,72 @@ def status_panel(commands: Commands, status: Any, view: str = "") -> Panel:
             header,
         ),
     ]
-    robot = getattr(status, "link_text", "unknown")
     keyed = getattr(status, "keyed", False)
-    key = "" if keyed else "  NO KEY: not authenticated"
-    lines.append((f"robot: {robot}{key}", WHITE if keyed else RED))
+    if getattr(status, "robot", None) is None:  # no robot link: the link text here
+        key = "" if keyed else "  NO KEY: not authenticated"
+        robot = getattr(status, "link_text", "unknown")
+        lines.append((f"robot: {robot}{key}", WHITE if keyed else RED))
+    elif not keyed:
+        lines.append(("NO KEY: commands not authenticated", RED))
     lines += [(line, (200, 255, 200)) for line in command_lines(commands)]
     return Panel(tuple(lines))
+
+
+def robot_lines(view: Any, hold_reason: str = "") -> list[tuple[str, tuple[int, int, int]]]:
+    """What the robot says, for the operator (daemon/robotlink.LinkView): who has control,
+    watchdog, e-stop, refusals, task success; a silent robot; why the targets hold."""
+    state = view.state
+    if state is None:
+        lines = [("ROBOT: none heard yet (holds only)", RED)]
+    elif view.silent_s is not None:
+        lines = [(f"ROBOT SILENT for {view.silent_s:.1f} s (holds only)", RED)]
+    else:
+        lease = view.lease
+        control = {
+            "this daemon": ("robot: you have control", GREEN),
+            "another operator": ("ANOTHER OPERATOR has control", RED),
+            "free": ("robot: lease free (taking it)", YELLOW),
+        }.get(lease, (f"robot: {view.text}", WHITE))
+        lines = [control]
+        if state.awaiting_zero:
+            lines.append(("robot awaits a zero: re-engage", YELLOW))
+    if state is not None:
+        watchdog = state.watchdog.name.replace("_", " ").lower()
+        tripped = state.watchdog.name == "TRIPPED"
+        lines.append((f"watchdog {'TRIPPED' if tripped else watchdog}", RED if tripped else WHITE))
+        if state.estop_engaged:
+            lines.append(("E-STOP ENGAGED", RED))
+        else:
+            lines.append(("e-stop off", WHITE))
+        rejected = view.rejected
+        if rejected:
+            detail = " ".join(
+                f"{k}={v}" for k, v in sorted(rejected.items(), key=lambda kv: -kv[1])
+            )
+            lines.append((f"refused {sum(rejected.values())}: {detail}"[:44], YELLOW))
+        else:
+            lines.append(("refused 0", WHITE))
+        lines.append(
+            (
+                "task: DONE" if state.task_success else "task: not yet",
+                GREEN if state.task_success else WHITE,
+            )
+        )
+        joints = " ".join(f"{q:+.2f}" for q in state.joint_positions[: state.n_joints])
+        if joints:
+            lines.append((f"joints {joints}"[:44], GREY_TEXT))
+    if hold_reason:
+        lines.append((f"arm holds: {hold_reason}"[:44], YELLOW))
+    return lines
+
+
+def robot_panel(status: Any) -> Panel | None:
+    """The robot-state panel (right side), or None without a robot link."""
+    view = getattr(status, "robot", None)
+    if view is None:
+        return None
+    lines = robot_lines(view, getattr(status, "hold_reason", ""))
+    return Panel(tuple(lines), anchor="right", width=0.40)
 
 
 def text_scale(img: np.ndarray) -> float:
@@ -234,9 +297,12 @@ def draw_overlay(
     # bottom-left under a hover menu (its buttons use the top row and the bottom-right
     # corner); otherwise at the top, clear of hands low in the picture
     anchor = "bottom-left" if buttons else "top-left"
-    draw_panel(img, replace(status_box, anchor=anchor))
-    top = None
-    for panel in panels:
+    below_status = draw_panel(img, replace(status_box, anchor=anchor))
+    # right-hand panels: below the menu row (the status panel is at the bottom), or below
+    # the status panel at the top
+    top = None if buttons else below_status
+    robot = robot_panel(status)
+    for panel in (*([robot] if robot is not None else []), *panels):
         top = draw_panel(img, panel, top) if panel.anchor == "right" else draw_panel(img, panel)
     return img
 

@@ -5,7 +5,9 @@ render thread draws and JPEG-encodes the newest offered frame at up to ``max_fps
 only while someone watches (a stream client, or a /frame.jpg or /status.json request in
 the last 2 s). Bound to 127.0.0.1 by default: the preview shows the operator's camera.
 
-Routes: ``/`` (page), ``/stream.mjpg``, ``/frame.jpg``, ``/status.json``; with a robot view
+Routes: ``/`` (page), ``/stream.mjpg``, ``/frame.jpg``, ``/status.json`` (``robot_state``:
+watchdog, e-stop, lease, refusals, task success, silence; the page's ``#robot-state``
+shows it beside the robot view); with a robot view
 (daemon/preview/robotview.py) also ``/robot.jpg`` (the robot's newest camera frame) and
 ``/robot.json`` (its rate, age and the measured round trip).
 
@@ -27,7 +29,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -41,6 +43,7 @@ from gesture_teleop.daemon.preview.overlay import (
     draw_guide,
     draw_hands,
     draw_overlay,
+    robot_lines,
 )
 
 log = logging.getLogger(__name__)
@@ -72,6 +75,16 @@ def split_host(header: str) -> tuple[str, int | None]:
     if port and not port.isdigit():
         raise ValueError(f"bad port in Host {header!r}")
     return host_name(name), int(port) if port else None
+
+
+def robot_json(view: Any, hold_reason: str = "") -> dict[str, Any] | None:
+    """``/status.json`` ``robot_state``: what the robot says (daemon/robotlink.LinkView),
+    with the lines the overlay's robot panel shows; None without a robot link."""
+    if view is None:
+        return None
+    body = view.as_dict()
+    body["lines"] = [text for text, _ in robot_lines(view, hold_reason)]
+    return body
 
 
 class _Server(ThreadingHTTPServer):
@@ -126,6 +139,9 @@ class PreviewServer:
     ) -> None:
         self.config = config
         self.robot_view = robot_view
+        # () -> (LinkView, hold reason): the robot's state now, for /status.json between
+        # frames (a dead camera renders none); the service sets it
+        self.live_robot: Callable[[], tuple[Any, str]] | None = None
         self.profile_name = profile_name
         self.buttons = tuple(buttons)
         self.flip_image = flip_image  # show the operator's frame: a mirror view of a front camera
@@ -220,6 +236,10 @@ class PreviewServer:
             "classify_ms": round(status.classify_ms, 3),
             "camera_ok": status.camera_ok,
             "robot": getattr(status, "link_text", "unknown"),
+            "robot_state": robot_json(
+                getattr(status, "robot", None), getattr(status, "hold_reason", "")
+            ),
+            "hold_reason": getattr(status, "hold_reason", ""),
             "authenticated": bool(getattr(status, "keyed", False)),
             "dropped_frames": status.dropped_frames,
             "errors": status.errors,
@@ -273,7 +293,12 @@ class PreviewServer:
 
     def status(self) -> dict[str, Any]:
         with self._cond:
-            return dict(self._status, frames=self.frames_rendered)
+            status = dict(self._status, frames=self.frames_rendered)
+        if self.live_robot is not None and "enrol" not in status:
+            view, reason = self.live_robot()
+            status["robot_state"] = robot_json(view, reason)
+            status["hold_reason"] = reason
+        return status
 
     def host_allowed(self, header: str | None, local_address: str) -> bool:
         """The Host header names this server (see the module docstring) with its port."""

@@ -67,12 +67,16 @@ def run_trace(
     mirror: bool = False,
     preset: str = "",
     overrides: dict[str, Any] | None = None,
+    assume_start_pose: bool = True,
 ) -> list[FrameCommands]:
+    """No robot here (nothing answers with a RobotState): the arm targets start from the
+    profile's start pose (``safety.assume_start_pose``) unless ``assume_start_pose=False``."""
+    overrides = {"safety.assume_start_pose": assume_start_pose, **(overrides or {})}
     config = DaemonConfig(
         source=SourceConfig(spec=str(trace)),
         camera=CameraConfig(facing=facing),
         perception=PerceptionConfig(mirror=mirror),
-        policy=PolicyConfig(profile=profile, preset=preset, overrides=overrides or {}),
+        policy=PolicyConfig(profile=profile, preset=preset, overrides=overrides),
         loop=LoopConfig(as_fast_as_possible=True, stop_repeats=1),
     )
     policy = build_policy_checked(config)

@@ -67,6 +67,68 @@ def test_link_status_follows_what_the_robot_says() -> None:
         assert link.view().age_s == pytest.approx(0.9) and link.latest.seq == 4
 
 
+def test_what_the_operator_is_told_about_the_robot() -> None:
+    """The LinkView behind STATUS=, /status.json robot_state and the preview's robot panel:
+    who has control, watchdog, e-stop, refusals, task success, the measured pose, and a
+    robot that fell silent says so (with how long)."""
+    from gesture_teleop.daemon.preview.overlay import robot_lines
+    from gesture_teleop.daemon.preview.server import robot_json
+    from gesture_teleop.protocol.messages import RejectCounters, WatchdogState
+
+    bus = uuid.uuid4().hex
+    clock = Clock()
+    with (
+        open_transport("inproc", bus=bus) as daemon,
+        open_transport("inproc", bus=bus) as robot,
+    ):
+        link = RobotLink(daemon, clock=clock)
+        heard: list[RobotState] = []
+        link.add_listener(heard.append)
+        view = link.view()
+        assert view.summary() == "robot=no robot heard (holds only)"
+        assert robot_lines(view)[0][0] == "ROBOT: none heard yet (holds only)"
+        assert robot_json(None) is None  # no link at all (enrolment)
+
+        robot.publish(
+            RobotState(
+                seq=1, nonce=7, lease_holder=link.session, base_x=1.25, n_joints=2,
+                joint_positions=(0.5, -0.25, 0, 0, 0, 0, 0, 0), watchdog=WatchdogState.OK,
+                rejected=RejectCounters(not_holder=3, bad_mac=1), task_success=True,
+            )
+        )  # fmt: skip
+        link.poll()
+        assert [s.seq for s in heard] == [1]  # every state goes to the listeners
+        view = link.view()
+        assert view.lease == "this daemon" and view.rejected == {"not_holder": 3, "bad_mac": 1}
+        assert view.summary() == (
+            f"robot={view.text} lease=this-daemon watchdog=ok estop=off rejected=4 task=done"
+        )
+        body = robot_json(view, "waiting for the robot's state")
+        assert body["lease"] == "this daemon" and body["rejected_total"] == 4
+        assert body["base"][0] == 1.25 and body["joints"] == [0.5, -0.25]
+        assert body["task_success"] is True and body["silent_s"] is None
+        assert "robot: you have control" in body["lines"]
+        assert "arm holds: waiting for the robot's state" in body["lines"]
+        assert any(line.startswith("refused 4:") for line in body["lines"])
+
+        robot.publish(
+            RobotState(seq=2, nonce=8, lease_holder=999, watchdog=WatchdogState.TRIPPED,
+                       estop_engaged=True)
+        )  # fmt: skip
+        link.poll()
+        lines = [text for text, _ in robot_lines(link.view())]
+        assert lines[:1] == ["ANOTHER OPERATOR has control"]
+        assert "watchdog TRIPPED" in lines and "E-STOP ENGAGED" in lines
+        assert "lease=another-operator" in link.view().summary()
+
+        clock.t += 2.0
+        view = link.view()
+        assert view.silent_s == pytest.approx(2.0)
+        assert view.summary() == "robot=SILENT for 2.0 s (holds only)"
+        assert robot_lines(view)[0][0] == "ROBOT SILENT for 2.0 s (holds only)"
+        assert robot_json(view)["lease"] == ""  # not known while silent
+
+
 def test_a_robot_with_another_key_is_not_heard() -> None:
     bus = uuid.uuid4().hex
     with (

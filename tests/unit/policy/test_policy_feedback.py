@@ -109,6 +109,37 @@ def test_the_robot_going_silent_blocks_target_modes():
     assert not arm_targets(run(policy, right_mode(G.POINTING_UP, (0.72, 0.5))))
 
 
+def test_a_robot_gone_silent_mid_drive_makes_every_held_target_stale():
+    """A frozen daemon or a cut link: while it heard nothing the arm may have been moved.
+    The holds it sends then (`held()`, the stop) carry no target from before, and when the
+    robot is heard again (not yet following) the next engagement starts from there."""
+    policy = build_policy("husky_vx300")
+    policy.sync_robot_state(state(HUSKY_Q))
+    out = run(policy, right_mode(G.POINTING_UP, (0.72, 0.5)))
+    assert policy.held().arm.valid  # in control: the held target is sent as a hold
+    policy.sync_robot_state(None, in_control=False)
+    assert not policy.held().arm.valid and not policy.stop(out[-1][0].t).arm.valid
+    assert policy.held().base is None or policy.held().base.v == 0.0
+    moved = (-0.5, -0.25, 0.35, -0.2, 0.4)
+    policy.sync_robot_state(state(moved, lease_holder=0), in_control=False)
+    assert not policy.held().arm.valid
+    policy.sync_robot_state(state(moved), in_control=True)
+    out = run(policy, right_mode(G.FINGER_GUN, (0.72, 0.42), start=(0.72, 0.5)))
+    assert arm_targets(out)[0].joint_positions[:5] == pytest.approx(moved, abs=1e-12)
+
+
+def test_held_changes_nothing_and_drives_nothing():
+    policy = build_policy("husky_vx300")
+    policy.sync_robot_state(state(HUSKY_Q))
+    out = run(policy, right_mode(G.POINTING_UP, (0.72, 0.5)))
+    last = out[-1][1]
+    assert last.mode.subsystems != 0  # an arm mode drives
+    held = policy.held()
+    assert held.mode.subsystems == 0 and held.base.v == 0.0 and held.base.omega == 0.0
+    assert held.arm == last.arm  # the target in force, unchanged
+    assert policy.mode_state == last.mode  # the policy itself is untouched
+
+
 def test_an_estop_reset_sends_no_held_target_and_the_next_state_reseeds():
     policy = build_policy("husky_vx300")
     policy.sync_robot_state(state(HUSKY_Q))

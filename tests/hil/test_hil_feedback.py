@@ -1,0 +1,191 @@
+"""Robot feedback in the daemon on the real chain (issue 14): the daemon seeds its held
+targets from the robot's measured joints, so the first arm command is where the arm is,
+and a target from before another operator moved the arm is never applied again.
+
+Real processes on one private bus (LCM udpm, CAN udp_multicast): gesture-sim,
+gesture-daemon on a landmark trace (the shipped classifier, filter, debounce, operator
+frame and policy: no gesture labels used), the bus recorder, and "first sessions"
+(tests.support.script_sender, echoing the robot's nonce) that move the arm away from the
+profile's start pose before the daemon drives it. Every test here failed before the
+daemon listened to RobotState: its first arm command was the TOML start pose (the arm
+jumped there), and the holds it sent to take the lease back dragged the arm to its old
+target.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gesture_teleop.daemon.perception.types import Gesture as G
+from gesture_teleop.daemon.tracegen import HandSpec, Trace
+
+from tests.hil.analysis import states_of
+from tests.hil.chain import Chain, of_type, read_jsonl
+
+pytestmark = [pytest.mark.netns, pytest.mark.slow]
+
+# ArmTarget and RobotState joints: exact doubles on LCM, 0.0001 rad (m) steps on CAN
+WIRE_RESOLUTION = {"lcm": 1e-9, "can": 1e-4}
+REST_NOISE = 5e-5  # rad: an arm at rest on its position motors, one state to the next
+COMMAND_RATE_HZ = 30.0
+HUSKY_JOINT_SPEED = 1.0  # rad/s, husky_vx300.toml arm.joint_speed
+Q1 = (0.6, -0.35, 0.45, 0.3, -0.2)  # where the first session leaves the ViperX
+Q2 = (-0.5, -0.25, 0.35, -0.2, 0.4)  # where the other operator leaves it
+SECOND_ENGAGE_S = 12.0  # trace time of the daemon's second FingerGun
+
+
+def seg(duration: float, *messages: dict) -> dict:
+    return {"duration": duration, "messages": list(messages)}
+
+
+STOP = {"type": "BaseVelocity"}
+
+
+def arm_script(joints, mask: int, seconds: float = 1.6) -> dict:
+    """A first session: zero first (it takes the lease and arms the robot), then the arm to
+    `joints`, then it ends (its lease times out)."""
+    target = {"type": "ArmTarget", "mode": "JOINT", "joint_mask": mask,
+              "joint_positions": [*joints, *[0.0] * (7 - len(joints))]}  # fmt: skip
+    return {"rate_hz": 30, "segments": [seg(0.3, STOP), seg(seconds, STOP, target), seg(0.2, STOP)]}
+
+
+def finger_gun(trace: Trace, at: tuple[float, float], to: tuple[float, float]) -> Trace:
+    """The right hand appears, rests in a finger gun (the FingerGun mode engages there),
+    moves (reach out and up), rests, leaves."""
+    trace.hold(0.3, right=HandSpec(G.NONE, at))
+    trace.hold(0.7, right=HandSpec(G.FINGER_GUN, at))
+    trace.move(0.8, right=HandSpec(G.FINGER_GUN, at, to=to))
+    trace.hold(0.4, right=HandSpec(G.FINGER_GUN, to))
+    return trace
+
+
+@pytest.fixture(scope="session")
+def husky_arm_trace(hil_dir) -> Path:
+    """Nothing for 1 s; a FingerGun (t 1-3.2 s); nothing until t 12 s; a FingerGun again."""
+    at, to = (0.42, 0.55), (0.36, 0.49)  # camera x: the operator's right is the image's left
+    trace = Trace(fps=30)
+    trace.nothing(1.0)
+    finger_gun(trace, at, to)
+    trace.nothing(SECOND_ENGAGE_S - 3.2)
+    finger_gun(trace, at, to)
+    trace.nothing(0.5)
+    return trace.write_jsonl(hil_dir / "husky_arm.jsonl")
+
+
+def joints_of(record, n: int) -> np.ndarray:
+    return np.array(record["joint_positions"][:n])
+
+
+def valid_arm(records, since: float = -math.inf, until: float = math.inf):
+    return [
+        r for r in of_type(records, "ArmTarget") if r["valid"] and since < r["recv_wall"] < until
+    ]
+
+
+def state_before(records, wall: float):
+    return [s for s in states_of(records) if s["recv_wall"] < wall][-1]
+
+
+def trace_time(records, daemon_at: float) -> float:
+    """How far into its trace the daemon is: the trace is paced in wall time (frames a
+    frozen daemon missed are dropped) from its first ModeState on. Wall clocks, not
+    stamps: CAN carries no absolute stamp."""
+    walls = [r["recv_wall"] for r in of_type(records, "ModeState") if r["recv_wall"] > daemon_at]
+    return time.time() - min(walls) if walls else 0.0
+
+
+def lease_free(records) -> bool:
+    states = states_of(records)
+    return bool(states) and states[-1]["lease_holder"] == 0
+
+
+@pytest.mark.parametrize("chain", ["lcm", "can"], indirect=True)
+def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_nothing(
+    chain: Chain, husky_arm_trace: Path
+) -> None:
+    wire = chain.wire
+    bus = chain.start_recorder(duration=180)
+    sim = chain.start_sim("husky_vx300")
+    chain.wait_robot_state(bus)
+
+    # 1. a first session moves the arm away from the TOML start pose (all zeros), ends
+    first, _ = chain.start_script("first", arm_script(Q1, 0b11111))
+    assert first.popen.wait(timeout=60) == 0, chain.logs()
+    chain.wait_for(bus, lease_free, 10, "the first session's lease to time out")
+    at_q1 = joints_of(states_of(read_jsonl(bus))[-1], 5)
+    assert np.allclose(at_q1, Q1, atol=0.02), at_q1
+
+    # 2. the daemon engages a FingerGun: its first arm command is the measured pose
+    daemon_at = time.time()  # the first session's targets are all older
+    daemon = chain.start_daemon(husky_arm_trace, "husky_vx300")
+    records = chain.wait_for(
+        bus,
+        lambda r: len(valid_arm(r, since=daemon_at)) > 20,
+        60,
+        "the daemon's arm commands",
+        [daemon, sim],
+    )
+    first_cmd = valid_arm(records, since=daemon_at)[0]
+    seen = joints_of(state_before(records, first_cmd["recv_wall"]), 5)
+    tolerance = WIRE_RESOLUTION[wire] + REST_NOISE
+    assert np.max(np.abs(joints_of(first_cmd, 5) - seen)) <= tolerance, (first_cmd, seen)
+    assert np.max(np.abs(seen - at_q1)) <= 0.002  # the arm had not moved before it
+
+    # 3. the first engagement ends; the daemon freezes (SIGSTOP): its lease times out and
+    #    another operator moves the arm elsewhere, then lets go
+    records = chain.wait_for(
+        bus,
+        lambda r: any(m["subsystems"] == 0 and m["recv_wall"] > first_cmd["recv_wall"] + 1.0
+                      for m in of_type(r, "ModeState")),
+        30, "the first engagement to end", [daemon],
+    )  # fmt: skip
+    engaged_end = valid_arm(records)[-1]
+    daemon.signal(signal.SIGSTOP)
+    stopped_at = time.time()
+    try:
+        chain.wait_for(bus, lease_free, 10, "the frozen daemon's lease to time out", [sim])
+        other, _ = chain.start_script("other", arm_script(Q2, 0b11111))
+        assert other.popen.wait(timeout=60) == 0, chain.logs()
+        chain.wait_for(bus, lease_free, 10, "the other operator's lease to time out", [sim])
+    finally:
+        daemon.signal(signal.SIGCONT)
+    resumed_at = time.time()
+    records = read_jsonl(bus)
+    assert trace_time(records, daemon_at) < SECOND_ENGAGE_S - 1.0, (
+        "too slow: resumed after the re-engage"
+    )
+    moved_to = joints_of(state_before(records, resumed_at), 5)
+    assert np.allclose(moved_to, Q2, atol=0.02), moved_to
+    assert np.max(np.abs(joints_of(engaged_end, 5) - moved_to)) > 0.5  # a stale target
+
+    # 4. it takes the lease back with holds (nothing moves), then engages again from Q2
+    assert daemon.popen.wait(timeout=60) == 0, chain.logs()
+    time.sleep(0.3)
+    records = read_jsonl(bus)
+    beats = [b for b in of_type(records, "Heartbeat") if b["recv_wall"] > resumed_at]
+    assert any(b["link"] == "HOLDER" for b in beats), "the daemon never took the lease back"
+    second = valid_arm(records, since=resumed_at)
+    assert second, "the second FingerGun engaged nothing"
+    idle = [s for s in states_of(records) if resumed_at < s["recv_wall"] < second[0]["recv_wall"]]
+    drift = max(np.max(np.abs(joints_of(s, 5) - moved_to)) for s in idle)
+    assert drift < 0.005, f"the arm moved by {drift:.3f} rad before the daemon re-engaged"
+    seen = joints_of(state_before(records, second[0]["recv_wall"]), 5)
+    assert np.max(np.abs(joints_of(second[0], 5) - seen)) <= tolerance, (second[0], seen)
+
+    # nothing the daemon sent ever jumped: one command period of joint speed at most
+    # (plus the wire's rounding), across both engagements and the lease change
+    mine = valid_arm(records, since=first_cmd["recv_wall"] - 0.01, until=stopped_at)
+    mine += second
+    q = np.array([joints_of(r, 5) for r in mine])
+    steps = np.abs(np.diff(q, axis=0))
+    gap = int(np.argmax(np.max(steps, axis=1)))
+    allowed = HUSKY_JOINT_SPEED / COMMAND_RATE_HZ * 1.05 + 2 * WIRE_RESOLUTION[wire]
+    assert np.max(steps[: len(mine) - len(second) - 1]) <= allowed, gap
+    assert np.max(steps[len(mine) - len(second) :]) <= allowed
+    # the lease change in between is the measured pose, not a jump of the daemon's own
+    assert np.max(np.abs(q[len(mine) - len(second)] - moved_to)) <= tolerance + REST_NOISE
