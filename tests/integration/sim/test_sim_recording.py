@@ -151,7 +151,7 @@ def test_gesture_daemon_replay_sends_a_recorded_episode_over_lcm(sim_run, tmp_pa
 
     states = read_states(states_path)
     moved = [s for s in states if s["base_x"] > 0.01]
-    assert moved, "the replay did not move the robot"
+    assert moved, "the replay did not move the robot\n" + proc.stderr + sim_run.log()
     final = states[-1]
     assert final["base_x"] == pytest.approx(recorded_x, abs=0.05)
     assert abs(final["base_v"]) < 0.02  # the replay ended stopped
