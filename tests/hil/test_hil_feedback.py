@@ -14,8 +14,10 @@ target.
 
 from __future__ import annotations
 
+import json
 import math
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -189,3 +191,98 @@ def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_not
     assert np.max(steps[len(mine) - len(second) :]) <= allowed
     # the lease change in between is the measured pose, not a jump of the daemon's own
     assert np.max(np.abs(q[len(mine) - len(second)] - moved_to)) <= tolerance + REST_NOISE
+
+
+def fetch_status(chain: Chain, port: int) -> dict:
+    """The daemon's /status.json, fetched inside the namespace."""
+    code = (
+        "import sys, urllib.request; sys.stdout.write(urllib.request.urlopen("
+        f"'http://127.0.0.1:{port}/status.json', timeout=5).read().decode())"
+    )
+    out = chain.netns.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def wait_status(chain: Chain, port: int, predicate, timeout: float, what: str) -> dict:
+    deadline = time.monotonic() + timeout
+    status: dict = {}
+    while time.monotonic() < deadline:
+        try:
+            status = fetch_status(chain, port)
+        except (AssertionError, json.JSONDecodeError):  # the preview is not up yet
+            status = {}
+        if status and predicate(status):
+            return status
+        time.sleep(0.2)
+    raise AssertionError(f"waiting for {what}: /status.json says {status}\n{chain.logs()}")
+
+
+@pytest.mark.parametrize("chain", ["lcm"], indirect=True)
+def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
+    chain: Chain, husky_arm_trace: Path
+) -> None:
+    """/status.json robot_state (the preview's robot panel) is what the robot says: this
+    daemon has control, the watchdog, the measured joints. When the robot falls silent
+    (the sim frozen) the page says so, the heartbeat says NO_ROBOT, and the holds the
+    daemon sends carry no arm target from before (the arm may be moved meanwhile)."""
+    port = 8093
+    bus = chain.start_recorder(duration=120)
+    sim = chain.start_sim("husky_vx300")
+    chain.wait_robot_state(bus)
+    daemon_at = time.time()
+    daemon = chain.start_daemon(husky_arm_trace, "husky_vx300", "--preview-port", str(port))
+
+    # the first FingerGun drove the arm; it lets go, the daemon holds the target in force
+    def engaged_and_released(records) -> bool:
+        mine = [m for m in of_type(records, "ModeState") if m["recv_wall"] > daemon_at]
+        driving = [m for m in mine if m["subsystems"]]
+        return bool(driving) and mine[-1]["subsystems"] == 0
+
+    records = chain.wait_for(bus, engaged_and_released, 60, "the first FingerGun", [daemon, sim])
+    status = wait_status(
+        chain, port, lambda s: (s.get("robot_state") or {}).get("lease") == "this daemon",
+        10, "the daemon in control",
+    )  # fmt: skip
+    robot = status["robot_state"]
+    assert robot["heard"] and robot["silent_s"] is None and robot["watchdog"] == "OK"
+    assert "robot: you have control" in robot["lines"] and status["hold_reason"] == ""
+    measured = joints_of(states_of(read_jsonl(bus))[-1], 5)
+    assert np.allclose(robot["joints"][:5], measured, atol=2e-3), (robot["joints"], measured)
+    assert np.max(np.abs(measured)) > 0.02  # the arm did move: these are not the zeros
+    held = valid_arm(records, since=daemon_at)[-1]
+    assert np.allclose(joints_of(held, 5), measured, atol=0.05)  # it holds the target in force
+
+    # the robot falls silent: the page says so and the holds carry no target
+    sim.signal(signal.SIGSTOP)
+    frozen_at = time.time()
+    try:
+        status = wait_status(
+            chain, port, lambda s: (s["robot_state"] or {}).get("silent_s") is not None,
+            10, "the page to say the robot is silent",
+        )  # fmt: skip
+        assert status["robot_state"]["lines"][0].startswith("ROBOT SILENT for")
+        assert status["robot_state"]["lease"] == ""  # not known any more
+        time.sleep(1.0)
+    finally:
+        sim.signal(signal.SIGCONT)
+    resumed_at = time.time()
+    records = read_jsonl(bus)
+    silent = frozen_at + 0.9  # the link calls a robot silent after 0.8 s
+    beats = [b for b in of_type(records, "Heartbeat") if silent < b["recv_wall"] < resumed_at]
+    assert beats and all(b["link"] == "NO_ROBOT" for b in beats), beats
+    during = [r for r in of_type(records, "ArmTarget") if silent < r["recv_wall"] < resumed_at]
+    assert during, "the daemon sent no holds while the robot was silent"
+    assert not any(r["valid"] for r in during), "a held target from before the silence"
+
+    # heard again: it takes control back; the second FingerGun starts where the arm is
+    wait_status(
+        chain, port, lambda s: (s["robot_state"] or {}).get("lease") == "this daemon",
+        10, "the daemon in control again",
+    )  # fmt: skip
+    assert daemon.popen.wait(timeout=60) == 0, chain.logs()
+    records = read_jsonl(bus)
+    second = valid_arm(records, since=resumed_at)
+    assert second, "the second FingerGun engaged nothing"
+    seen = joints_of(state_before(records, second[0]["recv_wall"]), 5)
+    assert np.max(np.abs(joints_of(second[0], 5) - seen)) <= WIRE_RESOLUTION["lcm"] + REST_NOISE
