@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
+import time
 
 import pytest
 
@@ -155,6 +157,97 @@ def test_gesture_daemon_replay_sends_a_recorded_episode_over_lcm(sim_run, tmp_pa
     final = states[-1]
     assert final["base_x"] == pytest.approx(recorded_x, abs=0.05)
     assert abs(final["base_v"]) < 0.02  # the replay ended stopped
+    assert sim_run.stop() == 0
+
+
+def _replay(sim_run, dataset, *extra: str):
+    import sys
+
+    from tests.integration.sim.conftest import LCM_URL, ROOT
+
+    return sim_run.netns.run(
+        [sys.executable, "-m", "gesture_teleop.daemon.cli", "replay", str(dataset),
+         "--transport", "lcm", "--lcm-url", LCM_URL, *extra],
+        cwd=ROOT, capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+
+
+def _bus(sim_run, seconds: float):
+    """A passive recorder of every message on the bus (tests/hil/bus_recorder.py)."""
+    import sys
+
+    from tests.integration.sim.conftest import LCM_URL, ROOT
+
+    out = sim_run.dir / "bus.jsonl"
+    argv = [sys.executable, "-m", "tests.hil.bus_recorder", "--transport", "lcm",
+            "--lcm-url", LCM_URL, "--out", str(out), "--duration", str(seconds)]  # fmt: skip
+    proc = sim_run.netns.popen(argv, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    assert "listening" in proc.stderr.readline()
+    return proc, out
+
+
+def test_gesture_daemon_replay_without_a_robot_sends_only_a_stop(sim_run, tmp_path):
+    """No RobotState heard (no nonce to echo, no lease): nothing of the episode goes out,
+    one line says why, exit 1, and the stop and a STOPPING heartbeat were sent."""
+    from tests.hil.chain import read_jsonl
+
+    dataset = tmp_path / "drive"
+    record_husky_drive(dataset)
+    recorder, bus = _bus(sim_run, 60.0)
+    proc = _replay(sim_run, dataset, "--wait", "1")
+    time.sleep(0.3)
+    recorder.terminate()  # it flushes every line, then exits on SIGTERM
+    recorder.wait(timeout=30)
+    rejects = recorder.stderr.read()
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "gesture-daemon replay: no robot heard within 1 s (nothing sent but a stop)"
+    )
+    assert "Traceback" not in proc.stderr
+    sent = read_jsonl(bus)
+    assert {m["type"] for m in sent} == {"BaseVelocity", "Heartbeat"}, rejects + proc.stderr
+    assert all(m["v"] == 0.0 and m["omega"] == 0.0 for m in sent if m["type"] == "BaseVelocity")
+    assert [m["state"] for m in sent if m["type"] == "Heartbeat"] == ["STOPPING"]
+
+
+def test_gesture_daemon_replay_does_not_take_another_operators_lease(sim_run, tmp_path):
+    """Another session holds the robot (its zeros keep the lease): the replay sends nothing
+    but the final stop, exits 1 naming who has control, and the robot never moves."""
+    import sys
+
+    from tests.integration.sim.conftest import LCM_URL, ROOT
+    from tests.support.script_sender import read_states
+
+    dataset = tmp_path / "drive"
+    record_husky_drive(dataset)
+    sim_run.start_sim("husky_vx300")
+    holder = tmp_path / "holder.json"
+    stop = {"type": "BaseVelocity"}
+    holder.write_text(json.dumps({"rate_hz": 30, "segments": [
+        {"duration": 8.0, "messages": [stop]}]}))  # fmt: skip
+    states_path = tmp_path / "holder_states.jsonl"
+    other = sim_run.netns.popen(
+        [sys.executable, "-m", "tests.support.script_sender", "--transport", "lcm",
+         "--lcm-url", LCM_URL, "--wait-state", "20", "--record", str(states_path),
+         str(holder)],
+        cwd=ROOT,
+    )  # fmt: skip
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:  # until the other session holds the lease
+        states = read_states(states_path) if states_path.exists() else []
+        if states and states[-1]["lease_holder"] != 0:
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError("the other session never took the lease\n" + sim_run.log())
+    proc = _replay(sim_run, dataset, "--wait", "1.5")
+    assert other.wait(timeout=30) == 0
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "gesture-daemon replay: the robot's lease was not had within 1.5 s: OTHER_OPERATOR"
+    )
+    states = read_states(states_path)
+    assert max(abs(s["base_x"]) for s in states) < 0.005  # nothing of the episode applied
     assert sim_run.stop() == 0
 
 
