@@ -12,10 +12,11 @@ Channels (JSON with a JSON Schema each, camera as foxglove.CompressedImage):
 * ``/daemon/gestures``: the debounced gesture and score per side (for a state plot);
 * ``/daemon/mode``: the policy's ModeState (mode, subsystems, menu hover and dwell);
 * ``/daemon/command/<Type>``: the command set the policy decided for the frame;
-* ``/daemon/status``: fps, latency, stage times, hands, camera state, drops;
+* ``/daemon/status``: fps, latency, stage times, hands, camera state, drops, and what the
+  robot says (link status, lease holder, silence, why the targets hold);
 * ``/daemon/camera``: the operator camera, JPEG, at most ``image_fps``;
-* ``/daemon/robot_state``: RobotState from the robot, written by `robot_state()`: the hook
-  for the robot link (daemon/robotlink.py) to call with each state it accepts.
+* ``/daemon/robot_state``: every RobotState the daemon's robot link heard (the loop calls
+  `robot_state()` from the link's listener: daemon/loop.py).
 """
 
 from __future__ import annotations
@@ -90,6 +91,11 @@ STATUS_SCHEMA = {
         "dropped_frames": {"type": "integer"},
         "errors": {"type": "integer"},
         "log_dropped": {"type": "integer"},
+        # what the robot says (daemon/robotlink.LinkView); "" / null without a robot link
+        "link": {"type": "string"},
+        "lease": {"type": "string"},
+        "robot_silent_s": {"type": ["number", "null"]},
+        "hold_reason": {"type": "string"},
     },
 }
 
@@ -232,6 +238,11 @@ class McapSink:
             "errors": status.errors,
             "log_dropped": self.dropped,
         }
+        robot = getattr(status, "robot", None)
+        body["link"] = getattr(status, "link_text", "") if robot is None else robot.status.name
+        body["lease"] = "" if robot is None else robot.lease
+        body["robot_silent_s"] = None if robot is None else robot.silent_s
+        body["hold_reason"] = getattr(status, "hold_reason", "")
         self._log.write("/daemon/status", t_ns, finite_json(body))
 
     def _write_image(self, t_ns: int, image: Any) -> None:

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture as G
 from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from mcap.reader import make_reader
 
 from tests.hil.analysis import states_of
 from tests.hil.chain import Chain, of_type, read_jsonl
@@ -231,7 +232,11 @@ def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
     sim = chain.start_sim("husky_vx300")
     chain.wait_robot_state(bus)
     daemon_at = time.time()
-    daemon = chain.start_daemon(husky_arm_trace, "husky_vx300", "--preview-port", str(port))
+    session_log = chain.dir / "session.mcap"
+    daemon = chain.start_daemon(
+        husky_arm_trace, "husky_vx300", "--preview-port", str(port),
+        "--record-mcap", str(session_log),
+    )  # fmt: skip
 
     # the first FingerGun drove the arm; it lets go, the daemon holds the target in force
     def engaged_and_released(records) -> bool:
@@ -286,3 +291,17 @@ def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
     assert second, "the second FingerGun engaged nothing"
     seen = joints_of(state_before(records, second[0]["recv_wall"]), 5)
     assert np.max(np.abs(joints_of(second[0], 5) - seen)) <= WIRE_RESOLUTION["lcm"] + REST_NOISE
+
+    # the session log has what the robot said: every state heard, and the silence
+    by_topic: dict[str, list] = {}
+    with session_log.open("rb") as handle:
+        for _, channel, message in make_reader(handle).iter_messages():
+            by_topic.setdefault(channel.topic, []).append(json.loads(message.data))
+    logged = by_topic["/daemon/robot_state"]
+    on_bus = [s for s in states_of(records) if s["recv_wall"] > daemon_at]
+    assert 0.5 * len(on_bus) < len(logged) <= len(on_bus)  # its states, while it ran
+    assert {s["nonce"] for s in logged} <= {s["nonce"] for s in on_bus}
+    status = by_topic["/daemon/status"]
+    assert any(s["lease"] == "this daemon" and s["link"] == "HOLDER" for s in status)
+    silent = [s for s in status if s["robot_silent_s"] is not None]
+    assert silent and all(s["link"] == "NO_ROBOT" for s in silent)
