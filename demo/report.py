@@ -317,6 +317,7 @@ def write_scenario_report(run: dict, out: Path) -> dict:
     facts, passed = KIND_FACTS[scenario.kind](groups, states, t0)
     lines += facts
     ok = ok and passed
+    lines.append(robot_view_line(groups.get("PreviewStatus", [])))
     snaps = ", ".join(p.name for _, p in run["snapshots"])
     lines += [
         f"  endpoint: rejected {sum(rejects.values()) if rejects else 0} messages; "
@@ -328,6 +329,21 @@ def write_scenario_report(run: dict, out: Path) -> dict:
     text = "\n".join(lines)
     (out / f"{prefix}_summary.txt").write_text(text + "\n")
     return {"summary_text": text, "ok": ok, "plot": plot_path, "gif": gif_path}
+
+
+def robot_view_line(statuses: list[Record]) -> str:
+    """What the daemon showed the operator about the robot (the preview's robot panel,
+    /status.json robot_state): the share of the run it had control, and its last panel."""
+    views = [s["robot_state"] for s in statuses if s.get("robot_state")]
+    if not views:
+        return "  robot panel: none (no robot state in the preview)"
+    control = sum(v.get("lease") == "this daemon" for v in views) / len(views)
+    silent = sum(v.get("silent_s") is not None for v in views)
+    last = " | ".join(views[-1].get("lines", [])[:5])
+    return (
+        f"  robot panel ({len(views)} statuses): this daemon in control {100 * control:.0f} %, "
+        f"robot silent in {silent}; last: {last}"
+    )
 
 
 def drive_facts(groups: dict[str, list[Record]], states: list[Record], t0: float):

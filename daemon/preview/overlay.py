@@ -133,7 +133,9 @@ def command_lines(commands: Commands) -> list[str]:
         lines.append(f"base v={b.v:+.2f} m/s w={b.omega:+.2f} rad/s{'' if b.valid else ' (n/a)'}")
     if commands.arm is not None:
         a = commands.arm
-        if a.mode == ArmMode.CARTESIAN:
+        if not a.valid:  # "no information": the robot holds where it is
+            lines.append("arm: no target (the robot holds)")
+        elif a.mode == ArmMode.CARTESIAN:
             x, y, z = a.ee_position
             lines.append(f"arm ee=({x:+.3f}, {y:+.3f}, {z:+.3f}) m")
         else:
@@ -188,6 +190,13 @@ def status_panel(commands: Commands, status: Any, view: str = "") -> Panel:
     return Panel(tuple(lines))
 
 
+HOLD_TEXT = {  # the policy's hold_reason, short enough for the panel
+    "the robot does not follow this daemon": "robot not following",
+    "waiting for the robot's state": "no robot state yet",
+    "the robot's state does not fit this profile": "state not of this robot",
+}
+
+
 def robot_lines(view: Any, hold_reason: str = "") -> list[tuple[str, tuple[int, int, int]]]:
     """What the robot says, for the operator (daemon/robotlink.LinkView): who has control,
     watchdog, e-stop, refusals, task success; a silent robot; why the targets hold."""
@@ -204,7 +213,7 @@ def robot_lines(view: Any, hold_reason: str = "") -> list[tuple[str, tuple[int, 
             "free": ("robot: lease free (taking it)", YELLOW),
         }.get(lease, (f"robot: {view.text}", WHITE))
         lines = [control]
-        if state.awaiting_zero:
+        if state.awaiting_zero and lease in ("this daemon", "free"):
             lines.append(("robot awaits a zero: re-engage", YELLOW))
     if state is not None:
         watchdog = state.watchdog.name.replace("_", " ").lower()
@@ -228,11 +237,14 @@ def robot_lines(view: Any, hold_reason: str = "") -> list[tuple[str, tuple[int, 
                 GREEN if state.task_success else WHITE,
             )
         )
+        if any((state.base_x, state.base_y, state.base_yaw, state.base_v)):
+            base = f"base x={state.base_x:+.2f} y={state.base_y:+.2f} yaw={state.base_yaw:+.2f}"
+            lines.append((base, GREY_TEXT))
         joints = " ".join(f"{q:+.2f}" for q in state.joint_positions[: state.n_joints])
         if joints:
-            lines.append((f"joints {joints}"[:44], GREY_TEXT))
+            lines.append((f"joints {joints}"[:52], GREY_TEXT))
     if hold_reason:
-        lines.append((f"arm holds: {hold_reason}"[:44], YELLOW))
+        lines.append((f"arm holds: {HOLD_TEXT.get(hold_reason, hold_reason)}"[:52], YELLOW))
     return lines
 
 
@@ -257,8 +269,12 @@ def draw_panel(img: np.ndarray, panel: Panel, top: int | None = None) -> int:
     scale = text_scale(img)
     line = round(36 * scale)
     panel_h = line * len(panel.lines) + round(20 * scale)
+    pad = round(16 * scale)
     panel_w = int(width * panel.width)
     if panel.anchor == "right":
+        # as wide as its longest line (up to the whole image): the right edge clips nothing
+        widest = max((cv2.getTextSize(t, FONT, scale, 1)[0][0] for t, _ in panel.lines), default=0)
+        panel_w = min(width, max(panel_w, widest + 2 * pad))
         x0, y0 = width - panel_w, int(height * 0.20) if top is None else top
     elif panel.anchor == "top-left":
         x0, y0 = 0, 0
@@ -269,7 +285,7 @@ def draw_panel(img: np.ndarray, panel: Panel, top: int | None = None) -> int:
     cv2.addWeighted(overlay, 0.45, img, 0.55, 0, dst=img)
     y = y0 + line
     for text, color in panel.lines:
-        _text(img, text, (x0 + round(16 * scale), y), color, scale)
+        _text(img, text, (x0 + pad, y), color, scale)
         y += line
     return y0 + panel_h + 4
 

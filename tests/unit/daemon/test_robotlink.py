@@ -108,7 +108,7 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert body["base"][0] == 1.25 and body["joints"] == [0.5, -0.25]
         assert body["task_success"] is True and body["silent_s"] is None
         assert "robot: you have control" in body["lines"]
-        assert "arm holds: waiting for the robot's state" in body["lines"]
+        assert "arm holds: no robot state yet" in body["lines"]
         assert any(line.startswith("refused 4:") for line in body["lines"])
 
         robot.publish(
