@@ -145,7 +145,9 @@ class RobotBridge:
     """A robot-side node: RobotAuthority as its transport's gate, RobotState at 50 Hz with
     the nonce and lease; it records the BaseVelocity it accepts."""
 
-    def __init__(self, bus: str) -> None:
+    def __init__(self, bus: str, joints: tuple[float, ...] = ()) -> None:
+        self.joints = joints  # the measured arm it reports (none: a base only)
+        self.silent = threading.Event()  # set: it publishes nothing (a frozen robot)
         self.transport = open_transport("inproc", bus=bus)
         self.authority = RobotAuthority(keyed=False, lease_timeout_s=0.25)
         self.transport.set_gate(self.authority)
@@ -163,15 +165,18 @@ class RobotBridge:
         while not self._stop.is_set():
             state = self.authority.state()
             seq += 1
-            self.transport.publish(
-                RobotState(
-                    seq=seq,
+            if not self.silent.is_set():
+                self.transport.publish(
+                    RobotState(
+                        seq=seq,
+                        nonce=state.nonce,
+                        lease_holder=state.lease_holder,
+                        awaiting_zero=state.awaiting_zero,
+                        n_joints=len(self.joints),
+                        joint_positions=(*self.joints, *[0.0] * (8 - len(self.joints))),
+                    ),
                     nonce=state.nonce,
-                    lease_holder=state.lease_holder,
-                    awaiting_zero=state.awaiting_zero,
-                ),
-                nonce=state.nonce,
-            )
+                )
             deadline = time.monotonic() + 0.02
             while (left := deadline - time.monotonic()) > 0:
                 self.transport.poll(left)
@@ -256,3 +261,79 @@ def test_the_holder_drives_and_a_robot_awaiting_zero_releases_the_clutch(drive_t
     assert after and all(v == 0.0 for v in after)
     assert robot.transport.rejects.awaiting_zero <= 3  # at most the cycles in flight
     assert robot.transport.rejects.not_holder == 0
+
+
+def test_the_arm_starts_where_the_robot_is_and_a_silent_robot_voids_the_held_target(
+    tmp_path,
+) -> None:
+    """Through the loop: the first arm command is the joints the robot reports; while the
+    robot is silent the holds carry no arm target (valid=False), and heard again the arm
+    target comes back only with a fresh engagement, from what it measures then."""
+    from gesture_teleop.protocol.messages import ArmTarget
+
+    at, to = (0.42, 0.55), (0.36, 0.49)
+    trace = Trace(fps=30)
+    trace.nothing(0.3)
+    for _ in range(2):  # a FingerGun: rest (it engages), move, rest; then nothing for 2 s
+        trace.hold(0.3, right=HandSpec(Gesture.NONE, at))
+        trace.hold(0.7, right=HandSpec(Gesture.FINGER_GUN, at))
+        trace.move(0.6, right=HandSpec(Gesture.FINGER_GUN, at, to=to))
+        trace.hold(0.3, right=HandSpec(Gesture.FINGER_GUN, to))
+        trace.nothing(2.0)
+    path = trace.write_jsonl(tmp_path / "arm.jsonl")
+    q0 = (0.6, -0.35, 0.45, 0.3, -0.2)
+
+    def away(joints, q) -> float:
+        return max(abs(a - b) for a, b in zip(joints[:5], q, strict=True))
+
+    q1 = (-0.5, -0.25, 0.35, -0.2, 0.4)
+    bus = uuid.uuid4().hex
+    with (
+        RobotBridge(bus, joints=q0) as robot,
+        open_transport("inproc", bus=bus) as daemon,
+        open_transport("inproc", bus=bus) as listener,
+    ):
+        got: list[tuple[float, ArmTarget]] = []
+        listener.subscribe(lambda m: got.append((time.monotonic(), m)), (ArmTarget,))
+        loop = _loop(path, daemon, RobotLink(daemon))
+        silence: list[float] = []
+        done = threading.Event()
+
+        def listen_for(seconds: float) -> None:  # receive times are the poll's
+            deadline = time.monotonic() + seconds
+            while not done.is_set() and time.monotonic() < deadline:
+                listener.poll(0.005)
+
+        def go_silent_after_the_first_drive() -> None:
+            deadline = time.monotonic() + 20
+            while not done.is_set() and time.monotonic() < deadline:
+                listener.poll(0.005)
+                moved = [m for _, m in got if m.valid and away(m.joint_positions, q0) > 0.05]
+                if moved:
+                    listen_for(1.0)  # the first FingerGun ends; the daemon holds its target
+                    silence.append(time.monotonic())
+                    robot.silent.set()
+                    listen_for(1.2)
+                    robot.joints = q1  # someone moved the arm meanwhile
+                    silence.append(time.monotonic())
+                    robot.silent.clear()
+                    listen_for(30.0)
+                    return
+
+        watcher = threading.Thread(target=go_silent_after_the_first_drive, daemon=True)
+        watcher.start()
+        assert loop.run() == 0
+        done.set()
+        watcher.join(timeout=5)
+        listener.poll(0.0)
+    assert len(silence) == 2, "the daemon never drove the arm"
+    valid = [(t, m) for t, m in got if m.valid]
+    assert valid[0][1].joint_positions[:5] == pytest.approx(q0, abs=1e-12)
+    start, end = silence
+    before = [m for t, m in valid if t < start]
+    assert away(before[-1].joint_positions, q0) > 0.05  # it held a target it drove to
+    during = [m for t, m in got if start + 0.9 < t < end]
+    assert during and not any(m.valid for m in during)  # no stale target while silent
+    second = [m for t, m in valid if t > end]
+    assert second, "the second FingerGun engaged nothing"
+    assert second[0].joint_positions[:5] == pytest.approx(q1, abs=1e-12)
