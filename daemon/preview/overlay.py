@@ -216,27 +216,22 @@ def robot_lines(view: Any, hold_reason: str = "") -> list[tuple[str, tuple[int, 
         if state.awaiting_zero and lease in ("this daemon", "free"):
             lines.append(("robot awaits a zero: re-engage", YELLOW))
     if state is not None:
-        watchdog = state.watchdog.name.replace("_", " ").lower()
+        # two facts a line (the panel stays small beside the operator's hands), coloured
+        # by the worse of them
         tripped = state.watchdog.name == "TRIPPED"
-        lines.append((f"watchdog {'TRIPPED' if tripped else watchdog}", RED if tripped else WHITE))
-        if state.estop_engaged:
-            lines.append(("E-STOP ENGAGED", RED))
-        else:
-            lines.append(("e-stop off", WHITE))
+        watchdog = "TRIPPED" if tripped else state.watchdog.name.replace("_", " ").lower()
+        estop = "E-STOP ENGAGED" if state.estop_engaged else "e-stop off"
+        fault = tripped or state.estop_engaged
+        lines.append((f"watchdog {watchdog}  {estop}", RED if fault else WHITE))
         rejected = view.rejected
+        task = "task: DONE" if state.task_success else "task: not yet"
         if rejected:
             detail = " ".join(
                 f"{k}={v}" for k, v in sorted(rejected.items(), key=lambda kv: -kv[1])
             )
-            lines.append((f"refused {sum(rejected.values())}: {detail}"[:44], YELLOW))
+            lines.append((f"{task}  refused {sum(rejected.values())}: {detail}"[:56], YELLOW))
         else:
-            lines.append(("refused 0", WHITE))
-        lines.append(
-            (
-                "task: DONE" if state.task_success else "task: not yet",
-                GREEN if state.task_success else WHITE,
-            )
-        )
+            lines.append((f"{task}  refused 0", GREEN if state.task_success else WHITE))
         if any((state.base_x, state.base_y, state.base_yaw, state.base_v)):
             base = f"base x={state.base_x:+.2f} y={state.base_y:+.2f} yaw={state.base_yaw:+.2f}"
             lines.append((base, GREY_TEXT))

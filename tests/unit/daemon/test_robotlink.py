@@ -109,7 +109,7 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert body["task_success"] is True and body["silent_s"] is None
         assert "robot: you have control" in body["lines"]
         assert "arm holds: no robot state yet" in body["lines"]
-        assert any(line.startswith("refused 4:") for line in body["lines"])
+        assert "task: DONE  refused 4: not_holder=3 bad_mac=1" in body["lines"]
 
         robot.publish(
             RobotState(seq=2, nonce=8, lease_holder=999, watchdog=WatchdogState.TRIPPED,
@@ -118,7 +118,7 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         link.poll()
         lines = [text for text, _ in robot_lines(link.view())]
         assert lines[:1] == ["ANOTHER OPERATOR has control"]
-        assert "watchdog TRIPPED" in lines and "E-STOP ENGAGED" in lines
+        assert "watchdog TRIPPED  E-STOP ENGAGED" in lines
         assert "lease=another-operator" in link.view().summary()
 
         clock.t += 2.0
