@@ -441,8 +441,12 @@ class TeleopLoop:
     def _log_link(self, status: LinkStatus) -> None:
         if self.link is None:
             return
+        silent = status is LinkStatus.NO_ROBOT and self.link.latest is not None
         text = {
-            LinkStatus.NO_ROBOT: "no robot heard (no nonce): sending holds only",
+            LinkStatus.NO_ROBOT: "the robot fell silent (no RobotState for "
+            f"{self.link.stale_after_s:g} s): sending holds only, no arm target from before"
+            if silent
+            else "no robot heard (no nonce): sending holds only",
             LinkStatus.HOLDER: "this daemon holds the control lease",
             LinkStatus.FREE: "the robot's lease is free: taking it with a hold",
             LinkStatus.OTHER_OPERATOR: "another operator has control: sending holds only",
