@@ -443,8 +443,8 @@ class TeleopLoop:
             return
         silent = status is LinkStatus.NO_ROBOT and self.link.latest is not None
         text = {
-            LinkStatus.NO_ROBOT: "the robot fell silent (no RobotState for "
-            f"{self.link.stale_after_s:g} s): sending holds only, no arm target from before"
+            LinkStatus.NO_ROBOT: f"no robot heard for {self.link.stale_after_s:g} s (the robot "
+            "fell silent): sending holds only, no arm target from before"
             if silent
             else "no robot heard (no nonce): sending holds only",
             LinkStatus.HOLDER: "this daemon holds the control lease",

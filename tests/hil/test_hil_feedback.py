@@ -279,7 +279,7 @@ def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
     during = [r for r in of_type(records, "ArmTarget") if silent < r["recv_wall"] < resumed_at]
     assert during, "the daemon sent no holds while the robot was silent"
     assert not any(r["valid"] for r in during), "a held target from before the silence"
-    assert "robot link: the robot fell silent (no RobotState for 0.8 s)" in daemon.log()
+    assert "robot link: no robot heard for 0.8 s (the robot fell silent)" in daemon.log()
 
     # heard again: it takes control back; the second FingerGun starts where the arm is
     wait_status(
