@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.types import Gesture as G
-from gesture_teleop.daemon.tracegen import HandSpec, Trace
+from gesture_teleop.tools.tracegen import HandSpec, Trace
 from mcap.reader import make_reader
 
 from tests.hil.analysis import states_of

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from gesture_teleop.daemon.policy import build_policy
 from gesture_teleop.daemon.policy.fk_gen3 import tool_position
-from gesture_teleop.daemon.tracegen import PoseSpec, Trace
 from gesture_teleop.protocol.messages import (
     MAX_HAND_CHANNELS,
     MAX_STATE_JOINTS,
@@ -20,6 +19,7 @@ from gesture_teleop.protocol.messages import (
     RobotState,
     Subsystem,
 )
+from gesture_teleop.tools.tracegen import PoseSpec, Trace
 
 from tests.unit.policy.policy_helpers import G, run, spec
 from tests.unit.policy.test_husky_policy import right_mode
