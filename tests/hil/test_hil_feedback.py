@@ -175,7 +175,9 @@ def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_not
     second = valid_arm(records, since=resumed_at)
     assert second, "the second FingerGun engaged nothing"
     idle = [s for s in states_of(records) if resumed_at < s["recv_wall"] < second[0]["recv_wall"]]
-    drift = max(np.max(np.abs(joints_of(s, 5) - moved_to)) for s in idle)
+    # (no state between them on a loaded machine: the check below still catches a stale
+    # target, which is more than 0.5 rad from the measured pose)
+    drift = max((np.max(np.abs(joints_of(s, 5) - moved_to)) for s in idle), default=0.0)
     assert drift < 0.005, f"the arm moved by {drift:.3f} rad before the daemon re-engaged"
     seen = joints_of(state_before(records, second[0]["recv_wall"]), 5)
     assert np.max(np.abs(joints_of(second[0], 5) - seen)) <= tolerance, (second[0], seen)

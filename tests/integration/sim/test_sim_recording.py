@@ -173,13 +173,13 @@ def _replay(sim_run, dataset, *extra: str):
 
 
 def _bus(sim_run, seconds: float):
-    """A passive recorder of every message on the bus (tests/hil/bus_recorder.py)."""
+    """A passive recorder of every message on the bus (gesture_teleop.tools.bus_recorder)."""
     import sys
 
     from tests.integration.sim.conftest import LCM_URL, ROOT
 
     out = sim_run.dir / "bus.jsonl"
-    argv = [sys.executable, "-m", "tests.hil.bus_recorder", "--transport", "lcm",
+    argv = [sys.executable, "-m", "gesture_teleop.tools.bus_recorder", "--transport", "lcm",
             "--lcm-url", LCM_URL, "--out", str(out), "--duration", str(seconds)]  # fmt: skip
     proc = sim_run.netns.popen(argv, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     assert "listening" in proc.stderr.readline()

@@ -11,10 +11,15 @@ from typing import Any
 import pytest
 from gesture_teleop.daemon.policy import available_profiles, load_profile_config, profile_path
 from gesture_teleop.daemon.policy.profiles import PROFILES
+from gesture_teleop.daemon.policy.profiles.kinova import KinovaToolConfig
 
-# what a TOML states on purpose beyond its dataclass's defaults (one dataclass, two hands)
+# what a TOML states on purpose beyond its dataclass's defaults (one dataclass, two hands:
+# the SoftHand has no wrist joints and its own geometry beyond the flange)
+SOFTHAND_TOOL = KinovaToolConfig(
+    wrist_offset=0.03, wrist_joints=False, tool_point=(0.06, 0.0, 0.175)
+)
 IDENTITY: dict[str, dict[str, Any]] = {
-    "kinova_softhand": {"profile": "kinova_softhand", "hand": "softhand"},
+    "kinova_softhand": {"profile": "kinova_softhand", "hand": "softhand", "tool": SOFTHAND_TOOL},
 }
 
 
