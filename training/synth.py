@@ -1,8 +1,9 @@
 """Synthetic hands from the kinematic hand model (handmodel.py), labelled by geometry.
 
 ``synthesize`` draws an archetype (open, fist, point, thumb, gun and the None-class
-shapes), its joint angles and an orientation, and labels the posed hand by the
-geometric rules of the class definitions (docs/GESTURES.md), not by intention.
+shapes), its joint angles and an orientation, and labels the projected hand by the
+orientation rules of the class definitions (rules.py, in the image plane, exactly as
+every real row is labelled), not by intention.
 """
 
 from __future__ import annotations
@@ -11,8 +12,7 @@ import numpy as np
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 from gesture_teleop.training import handmodel as hm
 from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
-
-UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
+from gesture_teleop.training.rules import label_by_rules
 
 Rng = np.random.Generator
 
@@ -99,32 +99,21 @@ NONE_MIX = dict.fromkeys(
 )  # fmt: skip
 
 
-def _angle(v: np.ndarray, w: np.ndarray) -> float:
-    return float(
-        np.degrees(np.arccos(np.clip(v @ w / np.linalg.norm(v) / np.linalg.norm(w), -1, 1)))
-    )
+SHAPES = {
+    "open": Gesture.OPEN_PALM, "fist": Gesture.CLOSED_FIST, "fist_upright": Gesture.CLOSED_FIST,
+    "fist_loose": Gesture.CLOSED_FIST, "point": Gesture.POINTING_UP, "thumb": Gesture.THUMB_UP,
+    "gun": Gesture.FINGER_GUN,
+}  # fmt: skip
 
 
-def label_pose(archetype: str, cam: np.ndarray) -> Gesture | None:
-    """Class of a posed hand (camera frame, mm) by geometric rules; None = ambiguous."""
-    index_up = _angle(cam[8] - cam[5], UP)
-    thumb_up = _angle(cam[4] - cam[2], UP)
-    if archetype == "open":
-        hand_up = _angle(cam[12] - cam[0], UP)
-        return Gesture.OPEN_PALM if hand_up < 45 else Gesture.NONE if hand_up > 65 else None
-    if archetype in ("fist", "fist_upright", "fist_loose"):
-        return Gesture.CLOSED_FIST
-    if archetype == "point":
-        return Gesture.POINTING_UP if index_up < 40 else Gesture.NONE if index_up > 60 else None
-    if archetype == "thumb":
-        return Gesture.THUMB_UP if thumb_up < 40 else Gesture.NONE if thumb_up > 60 else None
-    if archetype == "gun":  # as rules.py: the L held upright is None, not dropped
-        if thumb_up < 45 and 50 < index_up < 130:
-            return Gesture.FINGER_GUN
-        if thumb_up > 65 or index_up < 30 or index_up > 150:
-            return Gesture.NONE
-        return None
-    return Gesture.NONE
+def label_pose(archetype: str, image_points: np.ndarray) -> Gesture | None:
+    """Class of a posed hand from its landmarks in the image (x right, y down): the
+    archetype's shape labelled by the same orientation rules as every real row
+    (rules.py, in the image plane); None = ambiguous (between two bounds, or an index
+    that does not reach out in the image). Every other archetype is a None shape."""
+    shape = SHAPES.get(archetype, Gesture.NONE)
+    label = label_by_rules(np.asarray(image_points, float)[None], [CLASS_INDEX[shape]])[0]
+    return None if label < 0 else GESTURE_CLASSES[label]
 
 
 def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -224,7 +213,6 @@ def synthesize_one(rng: Rng, archetype: str, broad: bool = False):
     points = hm.forward_kinematics(pose, sk)
     r = _orientation(rng, points, key, 120.0 if broad else cone_sd, 180.0 if broad else spin)
     cam = (points - points[hm.WRIST]) @ r.T
-    label = label_pose(archetype, cam)
     camera = hm.Camera(640, 480, float(rng.uniform(450, 900)))
     depth = rng.uniform(300, 1000)
     offset = np.array([rng.uniform(-0.25, 0.25) * depth, rng.uniform(-0.2, 0.2) * depth, depth])
@@ -232,7 +220,7 @@ def synthesize_one(rng: Rng, archetype: str, broad: bool = False):
     size = np.linalg.norm(px[:, :2] - px[0, :2], axis=1).max()
     px[:, :2] += rng.normal(0.0, rng.uniform(0.005, 0.025) * size, (21, 2))
     px[:, 2] += rng.normal(0.0, 0.04 * size, 21)
-    return px, label
+    return px, label_pose(archetype, px)
 
 
 def synthesize(n_per_class: int, seed: int = 0) -> LandmarkSet:
@@ -240,10 +228,7 @@ def synthesize(n_per_class: int, seed: int = 0) -> LandmarkSet:
     rng = np.random.default_rng(seed)
     want = {g: n_per_class for g in GESTURE_CLASSES}
     got: dict[Gesture, list[np.ndarray]] = {g: [] for g in GESTURE_CLASSES}
-    positives = {"open": Gesture.OPEN_PALM, "fist": Gesture.CLOSED_FIST,
-                 "fist_upright": Gesture.CLOSED_FIST, "fist_loose": Gesture.CLOSED_FIST,
-                 "point": Gesture.POINTING_UP, "thumb": Gesture.THUMB_UP,
-                 "gun": Gesture.FINGER_GUN}  # fmt: skip
+    positives = SHAPES
     none_names = list(NONE_MIX)
     none_p = np.array(list(NONE_MIX.values()), float)
     none_p /= none_p.sum()

@@ -7,8 +7,9 @@ bit-identical weights):
    with the turned ThumbUp and Gun rows) and/or the given inputs (keypoint CSVs,
    labelled landmark traces), each labelled from its shape by the orientation rules;
 2. **re-posed and synthetic rows**: ``roll_copies`` copies of every real row turned by
-   a random angle (repose.random_rolls) and ``synthetic_per_class`` kinematic hands per
-   class (synth.synthesize);
+   a random angle (repose.random_rolls), ``tilt.copies`` copies of every real hand with
+   depth tilted out of the image plane and seen from either side (repose.tilted) and
+   ``synthetic_per_class`` kinematic hands per class (synth.synthesize);
 3. **detector-error augmentation** of all of them (augment.py).
 
 Rows are weighted so that every class weighs the same and, within a class, each kind of
@@ -16,7 +17,7 @@ hand of each person (their OK signs, their thumbs-down ...) with n rows weighs s
 many rows of one person count, but do not drown the others, and no kind of None hand
 drowns the rest; each synthetic archetype counts as a person.
 Two models (``MODELS``): ``seed000``, the 64/16/16 MLP of seed 000 on feature version 1,
-and ``ensemble``, three 128/64/32 MLPs (seeds differ) on feature version 2, averaged.
+and ``ensemble``, three 128/64/32 MLPs (seeds differ) on feature version 3, averaged.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 from gesture_teleop.training import datasets, sources, synth
 from gesture_teleop.training.augment import AugmentConfig, augment
 from gesture_teleop.training.fit import TrainConfig, train
-from gesture_teleop.training.repose import random_rolls
+from gesture_teleop.training.repose import TiltConfig, random_rolls, tilted
 from gesture_teleop.training.rules import label_by_rules
 
 
@@ -49,7 +50,7 @@ class ModelSpec:
 
 MODELS = {
     "seed000": ModelSpec(feature_version=1, hidden=(64, 16, 16), members=1, epochs=40),
-    "ensemble": ModelSpec(feature_version=2, hidden=(128, 64, 32), members=3, epochs=30),
+    "ensemble": ModelSpec(feature_version=3, hidden=(128, 64, 32), members=3, epochs=30),
 }
 
 
@@ -58,6 +59,7 @@ class TrainingOptions:
     model: str = "ensemble"
     synthetic_per_class: int = 2000
     roll_copies: int = 1  # randomly turned copies of every real row
+    tilt: TiltConfig = field(default_factory=TiltConfig)  # real hands with depth, tilted
     depth_dropout: float = 0.3  # share of 3D samples also shown without depth
     threshold: float = DEFAULT_THRESHOLD
     seed: int = 0
@@ -174,11 +176,14 @@ def real_rows(
 
 
 def expand(real: datasets.LandmarkSet, options: TrainingOptions) -> datasets.LandmarkSet:
-    """Real rows + randomly turned copies + synthetic hands, then augmented copies of
-    all of them. Every row keeps its person, so a person's derived rows leave with it."""
+    """Real rows + randomly turned and tilted copies + synthetic hands, then augmented
+    copies of all of them. Every row keeps its person, so a person's derived rows leave
+    with it."""
     sets = [real]
     if options.roll_copies and len(real):
         sets.append(random_rolls(real, options.roll_copies, seed=options.seed + 5))
+    if options.tilt.copies and len(real):
+        sets.append(tilted(real, options.tilt, seed=options.seed + 13))
     if options.synthetic_per_class:
         sets.append(synth.synthesize(options.synthetic_per_class, seed=options.seed))
     base = datasets.LandmarkSet.concat(sets)
@@ -276,6 +281,7 @@ def train_classifier(
         "persons": sorted({str(p) for p in data.person if p}),
         "synthetic_per_class": opts.synthetic_per_class,
         "roll_copies": opts.roll_copies,
+        "tilt": asdict(opts.tilt),
         "seed": opts.seed,
         "epochs": opts.n_epochs,
         "depth_dropout": opts.depth_dropout,

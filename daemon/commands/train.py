@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--model",
         choices=("ensemble", "seed000"),
         default="ensemble",
-        help="ensemble: 3 MLPs 128/64/32 on feature version 2 (shipped default); seed000: "
+        help="ensemble: 3 MLPs 128/64/32 on feature version 3 (shipped default); seed000: "
         "the 64/16/16 MLP of seed 000 on feature version 1",
     )
     parser.add_argument(
@@ -57,6 +57,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1,
         help="randomly turned copies of every real row, relabelled by the orientation rules "
         "(default 1)",
+    )
+    parser.add_argument(
+        "--tilt-copies",
+        type=int,
+        default=2,
+        help="copies of every real hand with depth tilted out of the image plane and seen "
+        "from either side, relabelled by the orientation rules (0 = none; default 2)",
     )
     parser.add_argument(
         "--augment-copies",
@@ -93,6 +100,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     # training code is imported here only: the service never loads it
     from gesture_teleop.training.augment import AugmentConfig
+    from gesture_teleop.training.repose import TiltConfig
     from gesture_teleop.training.train import TrainingOptions, train_classifier
     from tqdm import tqdm
 
@@ -102,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
             model=args.model,
             synthetic_per_class=args.synthetic_per_class,
             roll_copies=args.roll_copies,
+            tilt=TiltConfig(copies=args.tilt_copies),
             threshold=args.threshold,
             seed=args.seed,
             mirrored_traces=args.mirrored_traces,

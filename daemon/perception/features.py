@@ -21,7 +21,16 @@ image aspect ratio. The feature vector is:
   compared with its base joint (2D, 3D: extended or curled whichever way the finger
   points, also with the knuckles to the camera), each fingertip's distance to the palm
   centre, and the unit directions of thumb, index and hand in the image (which way
-  they point decides ThumbUp against thumbs-down, FingerGun against PointingUp).
+  they point decides ThumbUp against thumbs-down, FingerGun against PointingUp);
+- version 3 (145 values) keeps the measures of version 2 but reads the shape in the
+  **hand's own frame**: the 2D coordinates are turned so that the wrist -> knuckles axis
+  points up, so a fist, a four or an OK looks the same at any camera roll and what one
+  person shows upright carries over to another's tilted hand. Where the hand points is
+  then given only by unit directions in the image (the hand axis, wrist -> middle tip,
+  each digit's base -> tip), which is all the orientation rules look at. It adds the
+  bend at every joint (cosines, 2D and 3D: curl measures that do not depend on which
+  side of the hand faces the camera) and the thumb tip and IP joint in palm widths from
+  the index knuckle (the thumb across the palm in a four, beside it in an open palm).
 """
 
 from __future__ import annotations
@@ -29,15 +38,21 @@ from __future__ import annotations
 import numpy as np
 from gesture_teleop.daemon.perception.types import N_HAND_LANDMARKS
 
-FEATURE_VERSION = 2  # the default for new models; every version below stays loadable
+FEATURE_VERSION = 3  # the default for new models; every version below stays loadable
 _CHAINS = np.array(
     [[1, 2, 3, 4], [5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]]
 )
-FEATURE_SIZES = {1: 20 * 2 + 20 + 5 + 5 + 2 + 1, 2: 73 + 8 + 2 + 10 + 4 + 6}
+FEATURE_SIZES = {
+    1: 20 * 2 + 20 + 5 + 5 + 2 + 1,
+    2: 73 + 8 + 2 + 10 + 4 + 6,
+    3: 40 + 20 + 14 + 10 + 2 + 8 + 2 + 10 + 4 + 30 + 4 + 1,
+}
 FEATURE_SIZE = FEATURE_SIZES[FEATURE_VERSION]
 _DEPTH_CLIP = 2.0
 _TIPS = np.array([8, 12, 16, 20])
 _BASES = np.array([5, 9, 13, 17])
+_DIGITS = np.array([[0, 1, 2, 3, 4], *[[0, b, b + 1, b + 2, b + 3] for b in _BASES]])
+_THUMB_SPAN = 4.0  # clip for the thumb's position in palm widths
 
 
 def aspect_from_world(landmarks: np.ndarray, world: np.ndarray) -> float:
@@ -110,6 +125,48 @@ def _extra_v2(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.ndar
     ]
 
 
+def _hand_frame(p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 21, 2) points turned so that the wrist -> knuckles axis points up (image y
+    down), and that axis (N, 2) in the image. A rotation, never a reflection."""
+    axis = _unit(p2[:, _BASES].mean(axis=1))
+    ax, ay = axis[:, 0:1], axis[:, 1:2]
+    x, y = p2[..., 0], p2[..., 1]
+    return np.stack([-ay * x + ax * y, -ax * x - ay * y], axis=-1), axis
+
+
+def _joint_cosines(p: np.ndarray) -> np.ndarray:
+    """(N, 15): cosine of the angle between consecutive bones at the three joints of
+    every digit (1 = straight; the sign of the bend is not used)."""
+    bones = _unit(np.diff(p[:, _DIGITS], axis=2))  # (N, 5, 4, D)
+    return (bones[:, :, :-1] * bones[:, :, 1:]).sum(axis=-1).reshape(len(p), -1)
+
+
+def _features_v3(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.ndarray]:
+    """Version 3 (p: normalised, mirrored, wrist at the origin)."""
+    p2 = p[:, :, :2]
+    n = len(p)
+    q, axis = _hand_frame(p2)
+    digit_dirs = _unit(p2[:, _DIGITS[:, 4]] - p2[:, _DIGITS[:, 2]]).reshape(n, -1)
+    width = np.maximum(np.linalg.norm(q[:, 5] - q[:, 17], axis=-1), 1e-3)[:, None]
+    thumb_in_palm = ((q[:, [4, 3]] - q[:, 5:6]) / width[:, :, None]).reshape(n, -1)
+    return [
+        q[:, 1:].reshape(n, -1),
+        p[:, 1:, 2],
+        axis,
+        _unit(p2[:, 12]),
+        digit_dirs,
+        _straightness(p2),
+        _straightness(p) * flag,
+        np.linalg.norm(p2[:, 4] - palm[:, :2], axis=-1)[:, None],
+        np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag,
+        *_extra_v2(p, flag, palm)[:6],
+        _joint_cosines(p2),
+        _joint_cosines(p) * flag,
+        thumb_in_palm.clip(-_THUMB_SPAN, _THUMB_SPAN),
+        flag,
+    ]
+
+
 def hand_features_batch(
     points: np.ndarray, right: np.ndarray, has_depth: np.ndarray, version: int = FEATURE_VERSION
 ) -> np.ndarray:
@@ -133,6 +190,8 @@ def hand_features_batch(
     p[:, :, 2] = p[:, :, 2].clip(-_DEPTH_CLIP, _DEPTH_CLIP)
     flag = depth.astype(np.float64)[:, None]
     palm = p[:, [0, 5, 9, 13, 17]].mean(axis=1)
+    if version >= 3:
+        return np.concatenate(_features_v3(p, flag, palm), axis=1)
     thumb_palm_2d = np.linalg.norm(p[:, 4, :2] - palm[:, :2], axis=-1)[:, None]
     thumb_palm_3d = np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag
     blocks = [

@@ -139,10 +139,10 @@ def test_broken_landmarks_are_none_not_a_crash(classifier, shared_data: Path) ->
 
 
 def test_the_two_shipped_models() -> None:
-    """The default is the ensemble (3 MLPs 128/64/32, feature version 2); the seed-000
+    """The default is the ensemble (3 MLPs 128/64/32, feature version 3); the seed-000
     64/16/16 MLP on feature version 1 ships beside it."""
     ensemble, seed000 = GestureClassifier.load(), GestureClassifier.load(SEED000_WEIGHTS)
-    assert ensemble.feature_version == 2 and len(ensemble.model.members) == 3
+    assert ensemble.feature_version == 3 and len(ensemble.model.members) == 3
     assert [w.shape[1] for w in ensemble.model.members[0].weights] == [128, 64, 32, 6]
     assert seed000.feature_version == 1 and len(seed000.model.members) == 1
     assert [w.shape[1] for w in seed000.model.members[0].weights] == [64, 16, 16, 6]

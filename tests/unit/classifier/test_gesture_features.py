@@ -46,14 +46,33 @@ def test_left_hand_is_mirrored_to_right() -> None:
     assert np.abs(hand_features(left, right=True) - hand_features(right, right=True)).max() > 0.1
 
 
-def test_not_rotation_invariant_thumb_up_vs_down() -> None:
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_not_rotation_invariant_thumb_up_vs_down(version) -> None:
     """Thumbs-down is thumbs-up turned 180 deg in the image: the features must differ,
     or ThumbUp could not be told from a thumbs-down (None)."""
     up = _hand("thumb", 3)
     c = up[0]
     down = (up - c) * np.array([-1.0, -1.0, 1.0]) + c  # in-plane 180 deg rotation
-    delta = np.abs(hand_features(up, right=True) - hand_features(down, right=True))
-    assert delta[:40].max() > 0.5
+    a, b = (hand_features(h, right=True, version=version) for h in (up, down))
+    assert np.abs(a - b).max() > 0.5
+    if version < 3:  # the coordinates themselves are in the image frame
+        assert np.abs(a - b)[:40].max() > 0.5
+
+
+def test_version_3_reads_the_shape_in_the_hand_frame() -> None:
+    """Version 3: the coordinates (first 40 values) are in the hand's own frame, so a
+    hand turned in the image keeps them; only the directions in the image change."""
+    hand = _hand("fist", 4)
+    c = hand[0]
+    for deg in (30.0, 90.0, 180.0):
+        r = np.radians(deg)
+        rot = np.array([[np.cos(r), -np.sin(r), 0.0], [np.sin(r), np.cos(r), 0.0], [0, 0, 1]])
+        turned = (hand - c) @ rot.T + c
+        a = hand_features(hand, right=True, version=3)
+        b = hand_features(turned, right=True, version=3)
+        np.testing.assert_allclose(a[:40], b[:40], atol=1e-9)
+        assert np.abs(a[60:62] - b[60:62]).max() > 0.3  # the hand axis in the image
+    assert len(a) == FEATURE_SIZES[3]
 
 
 def test_thumb_separates_thumb_up_from_fist() -> None:
@@ -108,7 +127,7 @@ def test_version_2_names_the_class_geometry() -> None:
     """A ring of thumb and index (OK) has its thumb tip on the index tip; an open palm
     does not, and in the image its index points up."""
     ok, palm = _hand("ok", 7), _hand("open", 7)
-    f_ok, f_palm = hand_features(ok, right=True), hand_features(palm, right=True)
+    f_ok, f_palm = (hand_features(h, right=True, version=2) for h in (ok, palm))
     assert f_ok[73] < 0.5 * f_palm[73]  # thumb tip to index tip, 2D
     assert f_palm[100] < -0.7  # index direction, y component (image y points down)
 

@@ -50,7 +50,8 @@ def _trace(tmp_path: Path) -> Path:
 def test_train_writes_loadable_deterministic_weights(shared_data, tmp_path, capsys) -> None:
     csv_path, trace = _small_csv(shared_data, tmp_path), _trace(tmp_path)
     args = ["train", "--model", "seed000", "--synthetic-per-class", "40", "--epochs", "8",
-            "--roll-copies", "0", "--no-progress", str(csv_path), f"ThumbUp={trace}"]  # fmt: skip
+            "--roll-copies", "0", "--tilt-copies", "0", "--no-progress", str(csv_path),
+            f"ThumbUp={trace}"]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "a.npz")]) == 0
     summary = json.loads(capsys.readouterr().out)
     # every hand once as given and once augmented; the trace's hands are ThumbUp where
@@ -114,7 +115,7 @@ def test_shared_data_training_is_reproducible(shared_data, tmp_path, capsys) -> 
     summary = json.loads(capsys.readouterr().out)
     assert main([*args, "--out", str(tmp_path / "b.npz")]) == 0
     a, b = GestureClassifier.load(tmp_path / "a.npz"), GestureClassifier.load(tmp_path / "b.npz")
-    assert len(a.model.members) == 3 and a.feature_version == 2
+    assert len(a.model.members) == 3 and a.feature_version == 3
     for ma, mb in zip(a.model.members, b.model.members, strict=True):
         for wa, wb in zip(ma.weights, mb.weights, strict=True):
             np.testing.assert_array_equal(wa, wb)
@@ -122,6 +123,7 @@ def test_shared_data_training_is_reproducible(shared_data, tmp_path, capsys) -> 
         summary["persons"]
     )
     assert summary["shared_data"] and summary["roll_copies"] == 1
+    assert summary["tilt"]["copies"] == 2
 
 
 def test_shipped_weights_record_the_documented_command() -> None:
@@ -137,3 +139,4 @@ def test_shipped_weights_record_the_documented_command() -> None:
         assert meta["inputs"] == [] and meta["seed"] == 0
         assert meta["synthetic_per_class"] == 2000 and meta["roll_copies"] == 1
         assert meta["augmentation"]["copies"] == 1 and meta["orientation_rules"]
+        assert meta["tilt"]["copies"] == 2
