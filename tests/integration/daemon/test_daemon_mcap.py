@@ -8,6 +8,7 @@ import json
 
 import cv2
 import numpy as np
+from gesture_teleop.daemon.perception.types import GESTURE_CLASSES
 from gesture_teleop.protocol.messages import HandJoints, ModeState
 from mcap.reader import make_reader
 
@@ -49,7 +50,12 @@ def test_session_log_has_landmarks_gestures_modes_commands_and_camera(
     assert hands, "MediaPipe found no hand"
     assert all(np.shape(h["landmarks"]) == (21, 3) for h in hands)
     assert all(0.0 <= h["landmarks"][0][0] <= 1.0 for h in hands)
-    assert {h["raw_gesture"] for h in hands} - {"None"}
+    # the classifier's output per hand: a class name and its score (0 only if unscored);
+    # the clip's open hand is palm up, not upright, so None by the class definitions
+    # (docs/GESTURES.md), after the debounce on every frame
+    assert {h["raw_gesture"] for h in hands} <= {str(g) for g in GESTURE_CLASSES}
+    assert all(0.0 < h["gesture_score"] <= 1.0 for h in hands)
+    assert {h["gesture"] for h in hands} == {"None"}
 
     # one log entry per decided frame: modes, hand commands and status line up, and the
     # commands are the ones that went on the wire (the LCM log of the same run)
