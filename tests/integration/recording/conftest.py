@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -110,18 +109,6 @@ def record_kinova(
         session.summary = recorder.close()
         endpoint.close()
     return session
-
-
-@pytest.fixture(scope="session")
-def lerobot_env(tmp_path_factory):
-    """The LeRobot reader offline, its caches in the test's temp dir."""
-    cache = tmp_path_factory.mktemp("hf")
-    os.environ["HF_HUB_OFFLINE"] = "1"
-    os.environ["HF_HOME"] = str(cache)
-    os.environ["HF_DATASETS_CACHE"] = str(cache / "datasets")
-    from ledataset.datasets.lerobot_dataset import LeRobotDataset
-
-    return LeRobotDataset
 
 
 @pytest.fixture(scope="session")

@@ -90,15 +90,3 @@ def sim_run(netns, tmp_path):
     if run.sim is not None and run.sim.poll() is None:
         run.sim.kill()
         run.sim.wait(timeout=10)
-
-
-@pytest.fixture(scope="session")
-def lerobot_env(tmp_path_factory):
-    """The LeRobot dataset reader (lerobot-dataset), offline, caches in a temp dir."""
-    cache = tmp_path_factory.mktemp("hf")
-    os.environ["HF_HUB_OFFLINE"] = "1"
-    os.environ["HF_HOME"] = str(cache)
-    os.environ["HF_DATASETS_CACHE"] = str(cache / "datasets")
-    from ledataset.datasets.lerobot_dataset import LeRobotDataset
-
-    return LeRobotDataset
