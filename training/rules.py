@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
+from numpy.typing import ArrayLike
 
 _INDEX = {g: i for i, g in enumerate(GESTURE_CLASSES)}
 NONE = _INDEX[Gesture.NONE]
@@ -60,9 +61,11 @@ def _band(angle: np.ndarray, keep: float, none: float, label: int) -> np.ndarray
     return np.where(angle <= keep, label, np.where(angle > none, NONE, DROP))
 
 
-def label_by_rules(points: np.ndarray, shapes: np.ndarray) -> np.ndarray:
+def label_by_rules(points: np.ndarray, shapes: ArrayLike | None) -> np.ndarray:
     """Labels of hands (N, 21, >=2) whose intended shape is ``shapes`` (class indices).
     Returns class indices, ``DROP`` (-1) for hands in a gap between two definitions."""
+    if shapes is None:
+        raise ValueError("the rules label rows by their intended shape: these rows have none")
     shapes = np.asarray(shapes, int)
     out = shapes.copy()
     if not len(out):
