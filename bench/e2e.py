@@ -68,7 +68,7 @@ sys.path.insert(0, str(ROOT / "demo"))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from e2e_perf import perf_rows, perf_runs  # noqa: E402
-from report import by_type, frame_latencies, load  # noqa: E402
+from report import by_type, frame_latencies, frame_origin_us, load  # noqa: E402
 from teleop_demo import Bus, Tail, real_pid, stop_process, wait_until  # noqa: E402
 
 
@@ -231,8 +231,9 @@ class Run:
 
 def frame_stamps(groups: dict, n_frames: int | None) -> list[int]:
     """The daemon's frame stamps, in order: distinct command stamps (the final stops,
-    stamped when sent, come after the last frame and are cut by the logged frame count)."""
-    stamps = sorted({r["stamp_us"] for r in groups.get("BaseVelocity", [])})
+    stamped when sent, come after the last frame and are cut by the logged frame count;
+    the holds before the robot grants the lease carry stamp 0)."""
+    stamps = sorted({r["stamp_us"] for r in groups.get("BaseVelocity", []) if r["stamp_us"]})
     return stamps[:n_frames] if n_frames else stamps
 
 
@@ -300,8 +301,7 @@ def paced_daemon(bus: Bus, work: Path, video: Path, *extra: str, endpoint: bool 
     run.start_daemon(video, *extra)
     result = run.finish()
     groups = result["groups"]
-    stamps = sorted({r["stamp_us"] for r in groups.get("BaseVelocity", [])})
-    latencies = frame_latencies(groups, stamps[0]) if stamps else {}
+    latencies = frame_latencies(groups, frame_origin_us(groups))
     values = list(latencies.values())
     span = (max(latencies) - min(latencies)) / 1e6 if len(latencies) > 1 else math.nan
     return {
@@ -345,7 +345,7 @@ def reel_onsets(bus: Bus, work: Path, *extra: str) -> dict:
     run.start_daemon(Path(reel.video), *extra)
     result = run.finish()
     groups = result["groups"]
-    t0 = min(r["stamp_us"] for r in groups["BaseVelocity"]) / 1e6  # frame 0's capture time
+    t0 = frame_origin_us(groups) / 1e6  # frame 0's capture time
 
     def first_after(type_name: str, predicate, after: float) -> float | None:
         times = [
@@ -361,8 +361,8 @@ def reel_onsets(bus: Bus, work: Path, *extra: str) -> dict:
     close = first_after("Gripper", lambda r: r["action"] == "CLOSE", close_on)
     palm_on = t0 + starts["right_palm"]
     opened = first_after("Gripper", lambda r: r["action"] == "OPEN", palm_on)
-    stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
-    frames = len(frame_latencies(groups, stamps[0]))
+    stamps = sorted(frame_latencies(groups, int(t0 * 1e6)))
+    frames = len(stamps)
     return {
         "fps": frames / (max(stamps) / 1e6 - t0) if len(stamps) > 1 else math.nan,
         "left_fist_to_active_ms": (active - fist_on) * 1e3 if active else math.nan,
@@ -397,7 +397,7 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
     run.start_endpoint()
     run.start_daemon(Path(reel.video), *model)
     groups = run.finish()["groups"]
-    t0 = min(r["stamp_us"] for r in groups["BaseVelocity"]) / 1e6
+    t0 = frame_origin_us(groups) / 1e6
 
     def first_after(type_name: str, predicate, after: float) -> float:
         times = [r["recv_wall"] for r in groups.get(type_name, [])
@@ -417,8 +417,8 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
     for key, (track, type_name, predicate) in onsets.items():
         onset = t0 + starts[track]
         result[key] = (first_after(type_name, predicate, onset) - onset) * 1e3
-    stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
-    result["switches_fps"] = len(frame_latencies(groups, stamps[0])) / (stamps[-1] / 1e6 - t0)
+    stamps = sorted(frame_latencies(groups, int(t0 * 1e6)))
+    result["switches_fps"] = len(stamps) / (stamps[-1] / 1e6 - t0) if stamps else math.nan
 
     menu = ensure_reel("stretch_menu", data_dir=DATA)
     palms = min(s.start for s in read_truth(menu.truth).segments if s.track == "left_palm")
@@ -427,7 +427,7 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
     run.start_daemon(Path(menu.video), "--profile", "stretch", "--gain", "menu.dwell_s=1.0",
                      *model)  # fmt: skip
     groups = run.finish(timeout=240.0)["groups"]
-    t0 = min(r["stamp_us"] for r in groups["BaseVelocity"]) / 1e6
+    t0 = frame_origin_us(groups) / 1e6
     onset = t0 + palms
     modes = groups.get("ModeState", [])
     # the quit: ACTIVE -> MENU after the palms' onset. ACTIVE must last until the palms: a
@@ -440,8 +440,8 @@ def switch_and_quit_times(bus: Bus, work: Path, variant: str) -> dict:
     quit_ms = (quits[0] - onset) * 1e3 if quits and active_at_onset else math.nan
     result["two_palms_quit_ms"] = quit_ms
     result["quit_was_active"] = active_at_onset
-    stamps = sorted({r["stamp_us"] for r in groups["BaseVelocity"]})
-    result["quit_fps"] = len(frame_latencies(groups, stamps[0])) / (stamps[-1] / 1e6 - t0)
+    stamps = sorted(frame_latencies(groups, int(t0 * 1e6)))
+    result["quit_fps"] = len(stamps) / (stamps[-1] / 1e6 - t0) if stamps else math.nan
     return result
 
 

@@ -69,6 +69,26 @@ def frame_latencies(
     return result
 
 
+def frame_origin_us(groups: dict[str, list[Record]], fps: float = 30.0) -> int:
+    """Frame 0's capture stamp: the earliest command stamp that most later stamps sit on
+    the frame grid of. Commands without a frame behind them come first or between: the
+    holds before the robot grants the lease (stamp 0) and stops (their send time)."""
+    stamps = sorted(
+        {r["stamp_us"] for t in COMMAND_TYPES for r in groups.get(t, []) if r["stamp_us"] > 0}
+    )
+    period_us = 1e6 / fps
+
+    def on_grid(t0: int) -> int:
+        return sum(
+            1
+            for s in stamps
+            if s >= t0 and abs((k := (s - t0) / period_us) - round(k)) * period_us < 3000
+        )
+
+    candidates = stamps[:90]
+    return max(candidates, key=lambda t0: (on_grid(t0), -t0)) if candidates else 0
+
+
 def path_length(states: list[Record]) -> tuple[float, float, float]:
     """(path length, net dx, net dy) of the odometry, m."""
     if not states:
