@@ -205,12 +205,16 @@ def perf_runs(bus, work: Path, two_hands: Path, finger_video: Path, repeats: int
     finally:
         run.finish(timeout=1)
     print("  perf: endpoint CPU (Husky, realtime, 30 Hz stream)", flush=True)
-    cpu = [sim_rtf.realtime_cpu("husky_vx300", 10.0, "stream") for _ in range(repeats)]
-    out["endpoint_cpu"] = {
-        "cpu_pct": median(r["cpu_pct"] for r in cpu),
-        "cpu_pct_runs": [r["cpu_pct"] for r in cpu],
-        "state_hz": median(r["state_hz"] for r in cpu),
-    }
+    # physics + state (the issue-17 figure: the view came later, issue 16), then as shipped
+    # with the robot's view on at its default rate (its encoding is in this process)
+    for key, extra in (("endpoint_cpu", ("--view-rate", "0")), ("endpoint_cpu_view", ())):
+        cpu = [sim_rtf.realtime_cpu("husky_vx300", 10.0, "stream", None, *extra)
+               for _ in range(repeats)]  # fmt: skip
+        out[key] = {
+            "cpu_pct": median(r["cpu_pct"] for r in cpu),
+            "cpu_pct_runs": [r["cpu_pct"] for r in cpu],
+            "state_hz": median(r["state_hz"] for r in cpu),
+        }
     print("  perf: start-up", flush=True)
     out["startup"] = startup.startup_runs(repeats)
     print("  perf: --model-variant auto", flush=True)
@@ -264,8 +268,14 @@ def perf_rows(perf: dict, bare_fps: float, single_fps: float, parallel_fps: floa
         runs = ", ".join(f"{c:.1f}" for c in e["cpu_pct_runs"])
         note = f"<= 15 %: {verdict(e['cpu_pct'] <= 15)} (runs {runs}); "
         note += f"RobotState {e['state_hz']:.2f} Hz"
-        rows.append(("(17.3) endpoint CPU, Husky realtime, 30 Hz stream",
+        rows.append(("(17.3) endpoint CPU, Husky realtime, 30 Hz stream, view off",
                      f"{e['cpu_pct']:.1f} % of a core", note))  # fmt: skip
+    if "endpoint_cpu_view" in perf:
+        e = perf["endpoint_cpu_view"]
+        runs = ", ".join(f"{c:.1f}" for c in e["cpu_pct_runs"])
+        rows.append(("(17.3) the same with the robot's view at its default rate",
+                     f"{e['cpu_pct']:.1f} % of a core", f"(runs {runs}), renderer child "
+                     "not included (bench/view_cost.py)"))  # fmt: skip
     if "startup" in perf:
         s = perf["startup"]
         value = f"{s['ready_s']:.2f} / {s['first_command_s']:.2f} s"

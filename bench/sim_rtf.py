@@ -260,9 +260,16 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def realtime_cpu(robot: str, seconds: float, load: str = "stream", work: Path | None = None):
+def realtime_cpu(
+    robot: str,
+    seconds: float,
+    load: str = "stream",
+    work: Path | None = None,
+    *extra: str,
+):
     """One realtime gesture-sim process for ``seconds`` of a 30 Hz stream (or ``idle``):
-    its CPU (% of one core), the RobotState rate received and the states' stamp spacing."""
+    its CPU (% of one core), the RobotState rate received and the states' stamp spacing.
+    `extra`: more gesture-sim flags (e.g. ``--view-rate 0``)."""
     sys.path.insert(0, str(ROOT))
     from tests.support.netns import NetNamespace
 
@@ -273,7 +280,7 @@ def realtime_cpu(robot: str, seconds: float, load: str = "stream", work: Path | 
         script.write_text(json.dumps({"rate_hz": 30, "segments": [
             {"duration": seconds, "messages": messages}]}))  # fmt: skip
         endpoint = ns.popen([str(sim), "--transport", "lcm", "--lcm-url", LCM_URL, "--robot",
-                             robot], cwd=ROOT, stdout=subprocess.DEVNULL,
+                             robot, *extra], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)  # fmt: skip
         sender = ns.popen([sys.executable, "-m", "tests.support.script_sender", "--transport",
                            "lcm", "--lcm-url", LCM_URL, "--wait-state", "60", "--record",
