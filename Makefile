@@ -12,6 +12,9 @@ UV ?= $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 # chromium renders the preview page in the browser test.
 APT_PACKAGES := libsystemd-dev pkg-config iproute2 util-linux systemd chromium
 
+# our own packages and scripts (the editable install runs them from here)
+OWN_CODE := protocol daemon sim_endpoint common router tools training tests demo bench
+
 .PHONY: all setup apt venv models demo demo-protocol test lint format bench clean
 
 all: test
@@ -33,7 +36,9 @@ venv: $(BIN)/.synced
 
 $(BIN)/.synced: pyproject.toml uv.lock
 	@$(UV) --version >/dev/null 2>&1 || $(PYTHON) -m pip install --quiet uv
-	$(UV) sync --frozen --all-extras --python $(PYTHON)
+	# bytecode compiled once: every test starts daemons, endpoints and CLIs, and where
+	# PYTHONDONTWRITEBYTECODE is set (CI here) each would compile numpy/mediapipe again
+	$(UV) sync --frozen --all-extras --compile-bytecode --python $(PYTHON)
 	@$(BIN)/python -c "import cv2, sys; gui = [l for l in cv2.getBuildInformation().splitlines() if 'GUI:' in l]; print('cv2', cv2.__version__, gui[0].strip() if gui else 'GUI: none')"
 	@touch $@
 
@@ -50,6 +55,7 @@ format: venv
 	$(BIN)/ruff check --fix .
 
 test: setup lint
+	@$(BIN)/python -m compileall -q -j 0 $(OWN_CODE) >/dev/null
 	$(BIN)/pytest
 
 demo: setup
