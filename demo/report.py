@@ -292,7 +292,11 @@ def write_scenario_report(run: dict, out: Path) -> dict:
     if every_frame:  # frames are released as fast as they are done: no capture clock to time
         lat = []
         done = run["daemon_done"]
-        sent = {r["stamp_us"] for r in groups.get("ModeState", []) if r["recv_wall"] <= done}
+        sent = {  # less the holds before the robot grants the lease (stamp 0)
+            r["stamp_us"]
+            for r in groups.get("ModeState", [])
+            if r["recv_wall"] <= done and r["stamp_us"]
+        }
         stamps = sorted(sent)[:-3]  # less the three stops the daemon sends as it exits
     else:
         latencies = frame_latencies(groups, int(t0 * 1e6))
