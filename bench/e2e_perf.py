@@ -35,7 +35,6 @@ import threading
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,18 +52,11 @@ def median(values) -> float:
 
 
 def _reel_frames() -> tuple[list[np.ndarray], list[int], float]:
-    from gesture_teleop.tools.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_frames, read_truth
 
     built = ensure_reel(REEL, data_dir=DATA)
     truth = read_truth(built.truth)
-    capture = cv2.VideoCapture(str(built.video))
-    frames = []
-    while True:
-        ok, image = capture.read()
-        if not ok:
-            break
-        frames.append(image)
-    capture.release()
+    frames = read_frames(built.video)
     appear = sorted(s.first_frame for s in truth.segments if s.track.startswith("right_palm"))
     return frames, appear, float(truth.fps)
 

@@ -13,6 +13,7 @@ from gesture_teleop.tools.reels.builder import (
     build_reel,
     default_cache_dir,
     ensure_reel,
+    read_frames,
     render_frame,
 )
 from gesture_teleop.tools.reels.script import (
@@ -48,6 +49,7 @@ __all__ = [
     "ensure_reel",
     "load_script",
     "parse_script",
+    "read_frames",
     "read_truth",
     "render_frame",
     "script_names",

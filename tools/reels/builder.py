@@ -256,3 +256,17 @@ def _cache_key(script: ReelScript) -> str:
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_frames(video: str | Path) -> list[np.ndarray]:
+    """Every frame of a reel's video, decoded (BGR), in order."""
+    capture = cv2.VideoCapture(str(video))
+    frames: list[np.ndarray] = []
+    try:
+        while True:
+            ok, image = capture.read()
+            if not ok:
+                return frames
+            frames.append(image)
+    finally:
+        capture.release()

@@ -9,7 +9,6 @@ while it has fewer hands than wanted) is the reference for when a hand can be fo
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 from gesture_teleop.daemon.perception.hands import HandTracker
@@ -25,18 +24,11 @@ BUDGET_MS = 100.0  # a new hand must be found within this (issue 17)
 
 @pytest.fixture(scope="module")
 def reel(shared_data):
-    from gesture_teleop.tools.reels import ensure_reel, read_truth
+    from gesture_teleop.tools.reels import ensure_reel, read_frames, read_truth
 
     built = ensure_reel("second_hand", data_dir=shared_data)
     truth = read_truth(built.truth)
-    capture = cv2.VideoCapture(str(built.video))
-    frames = []
-    while True:
-        ok, image = capture.read()
-        if not ok:
-            break
-        frames.append(image)
-    capture.release()
+    frames = read_frames(built.video)
     appear = sorted(s.first_frame for s in truth.segments if s.track.startswith("right_palm"))
     assert len(frames) == truth.n_frames and len(appear) == 4
     return frames, appear
