@@ -51,3 +51,16 @@ def before(records: Sequence[Record], wall: float) -> list[Record]:
 
 def fmt(value: float) -> str:
     return f"{value:.3f}"
+
+
+def assert_a_replay_moved_nothing(states: list[dict]) -> float:
+    """After a replay into a fresh robot: it never moved, no replayed session ever got
+    control, the replayed commands were refused (old nonces) and counted, and the watchdog
+    never saw a command. Returns how far it moved, m."""
+    moved = max(abs(s["base_x"]) + abs(s["base_y"]) for s in states)
+    last = states[-1]
+    assert moved < 0.01
+    assert last["lease_holder"] == 0
+    assert last["rejected"]["bad_mac"] > 50
+    assert all(s["watchdog"] == "NEVER_COMMANDED" for s in states)
+    return moved

@@ -17,7 +17,14 @@ from pathlib import Path
 import pytest
 
 from tests.hil import inputs
-from tests.hil.analysis import after, before, drive_of, fmt, states_of
+from tests.hil.analysis import (
+    after,
+    assert_a_replay_moved_nothing,
+    before,
+    drive_of,
+    fmt,
+    states_of,
+)
 from tests.hil.chain import CAN_GROUP, LCM_URL, Chain, of_type, read_jsonl
 
 pytestmark = [pytest.mark.netns, pytest.mark.slow]
@@ -165,10 +172,7 @@ def test_replay_of_a_recorded_run_moves_a_fresh_robot_0_m(chain, twice_trace):
         f"into a fresh robot ({len(replays)} replays): moved {moved:.4f} m, rejected "
         f"{last['rejected']}, lease holder {last['lease_holder']:#x}"
     )
-    assert moved < 0.01
-    assert last["lease_holder"] == 0  # no replayed session ever got control
-    assert last["rejected"]["bad_mac"] > 50  # refused for their old nonces, and counted
-    assert all(s["watchdog"] == "NEVER_COMMANDED" for s in fresh)
+    assert_a_replay_moved_nothing(fresh)
 
 
 # --- 2. one future-stamped datagram ---------------------------------------------------------

@@ -17,7 +17,14 @@ import time
 import pytest
 
 from tests.hil import inputs
-from tests.hil.analysis import after, before, drive_of, fmt, states_of
+from tests.hil.analysis import (
+    after,
+    assert_a_replay_moved_nothing,
+    before,
+    drive_of,
+    fmt,
+    states_of,
+)
 from tests.hil.chain import of_type, read_jsonl
 
 pytestmark = [pytest.mark.netns, pytest.mark.slow]
@@ -99,10 +106,7 @@ def test_replay_of_captured_zenoh_traffic_moves_a_fresh_robot_0_m(zchain, short_
         f" replayed at 1x and 4x into a fresh robot: moved {moved:.4f} m, rejected "
         f"{last['rejected']}, lease holder {last['lease_holder']:#x}"
     )
-    assert moved < 0.01
-    assert last["lease_holder"] == 0  # no replayed session ever got control
-    assert last["rejected"]["bad_mac"] > 50  # refused for their old nonces, and counted
-    assert all(s["watchdog"] == "NEVER_COMMANDED" for s in states)
+    assert_a_replay_moved_nothing(states)
     assert zchain.robots() == [["r1", "husky_vx300", "none"]]
 
 
