@@ -19,8 +19,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from gesture_teleop.common.config import ConfigError, from_dict, merge, read_toml
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
-from gesture_teleop.daemon.policy.config import ConfigError, from_dict, load_toml, merge_overrides
 from gesture_teleop.daemon.policy.profiles import PROFILE_DIR, PROFILES
 
 NATURAL = "natural"  # the preset that is the profile TOML as written
@@ -62,13 +62,13 @@ def load_profile_config(profile: str | Path, overrides: Mapping[str, Any] | None
     whose ``[calibration]`` table (written by ``gesture-daemon calibrate``) replaces the
     profile's calibration.
     """
-    data = with_preset(load_toml(profile_path(profile)), overrides)
+    data = with_preset(read_toml(profile_path(profile), "profile"), overrides)
     name = data.get("profile")
     if not isinstance(name, str) or name not in PROFILES:
         raise ConfigError("profile", f"must name one of {available_profiles()}, got {name!r}")
     calibration_file = data.pop("calibration_file", None)
     if calibration_file:
-        calibration = load_toml(calibration_file).get("calibration")
+        calibration = read_toml(calibration_file, "calibration_file").get("calibration")
         if not isinstance(calibration, dict):
             raise ConfigError("calibration_file", f"{calibration_file}: no [calibration] table")
         data["calibration"] = calibration
@@ -89,8 +89,8 @@ def with_preset(data: dict[str, Any], overrides: Mapping[str, Any] | None) -> di
         if name not in presets:
             known = ", ".join([NATURAL, *presets])
             raise ConfigError("preset", f"unknown preset {name!r} (this profile has: {known})")
-        data = merge_overrides(data, presets[name])
-    return merge_overrides(data, overrides)
+        data = merge(data, presets[name])
+    return merge(data, overrides)
 
 
 def build_policy(profile: str | Path, overrides: Mapping[str, Any] | None = None) -> TeleopPolicy:

@@ -28,8 +28,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from gesture_teleop.common.config import check
 from gesture_teleop.daemon.perception.types import Handedness, HandObservation
-from gesture_teleop.daemon.policy.config import check
 
 SIDES: tuple[Handedness, Handedness] = ("Left", "Right")
 _PENDING = "pending"  # blocked, the gesture to release not seen yet

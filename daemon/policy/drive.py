@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from gesture_teleop.daemon.policy.config import check, check_positive, check_range
+from gesture_teleop.common.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.limits import accel_limit, clamp, deadzone
 from gesture_teleop.protocol.messages import BaseVelocity
 from gesture_teleop.protocol.validation import ANGULAR_SPEED, LINEAR_SPEED

@@ -28,8 +28,10 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
+from gesture_teleop.common.config import check, check_positive, check_range
 from gesture_teleop.daemon.perception.types import (
     Gesture,
     Handedness,
@@ -38,7 +40,6 @@ from gesture_teleop.daemon.perception.types import (
 )
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.policy.clutch import EngageConfig, HandTracks
-from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.geometry import finite
 from gesture_teleop.protocol.messages import (
     ArmTarget,
@@ -53,7 +54,7 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
 )
 
-ESTOP_HANDS = ("both", "left", "right", "either")
+EStopHands = Literal["both", "left", "right", "either"]
 
 
 @dataclass
@@ -62,11 +63,10 @@ class EStopGestureConfig:
     ``gesture = "None"`` disables the gesture (the daemon's signal path still works)."""
 
     gesture: Gesture = Gesture.THUMB_UP
-    hands: str = "both"
+    hands: EStopHands = "both"
     hold_s: float = 1.0
 
     def __post_init__(self) -> None:
-        check(self.hands in ESTOP_HANDS, "hands", f"must be one of {list(ESTOP_HANDS)}")
         check_range(self.hold_s, "hold_s", 0.0, 10.0)
 
     @property

@@ -20,8 +20,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from gesture_teleop.common.config import check, check_range
 from gesture_teleop.daemon.perception.types import HandObservation
-from gesture_teleop.daemon.policy.config import check, check_range
 from gesture_teleop.daemon.policy.geometry import (
     FINGER_JOINT_TRIPLES,
     N_FINGER_JOINTS,

@@ -21,8 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from gesture_teleop.common.config import check_positive, check_range
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation
-from gesture_teleop.daemon.policy.config import check_positive, check_range
 from gesture_teleop.daemon.policy.geometry import (
     FINGERTIPS,
     aspect_scaled,

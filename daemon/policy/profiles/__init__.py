@@ -16,7 +16,7 @@ PROFILE_DIR = Path(__file__).resolve().parent
 
 
 class ProfileConfig(Protocol):
-    """What a registered profile config is: a validated dataclass (policy/config.py
+    """What a registered profile config is: a validated dataclass (common/config.py
     ``from_dict`` fills it from the TOML) whose ``.build()`` is the profile's policy."""
 
     def build(self) -> TeleopPolicy: ...

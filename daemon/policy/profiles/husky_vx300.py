@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
+from gesture_teleop.common.config import check, check_positive, check_range
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
 from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard, changing
-from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.geometry import aspect_scaled, palm_centre
@@ -131,14 +131,13 @@ class Vx300KinematicsConfig:
 
 @dataclass
 class HuskyVx300Config:
-    profile: str = "husky_vx300"
+    profile: Literal["husky_vx300"] = "husky_vx300"
     base: HuskyBaseConfig = field(default_factory=HuskyBaseConfig)
     arm: HuskyArmConfig = field(default_factory=HuskyArmConfig)
     kinematics: Vx300KinematicsConfig = field(default_factory=Vx300KinematicsConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
-        check(self.profile == "husky_vx300", "profile", "must be 'husky_vx300'")
         for i, q in enumerate(self.arm.start):
             lo, hi = self.kinematics.joint_lower[i], self.kinematics.joint_upper[i]
             check(lo <= q <= hi, f"arm.start[{i}]", f"must be within [{lo}, {hi}]")

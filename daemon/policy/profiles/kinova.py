@@ -23,9 +23,9 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
+from gesture_teleop.common.config import ConfigError, check, check_positive, check_range
 from gesture_teleop.daemon.perception.types import Gesture, Handedness, HandObservation, Observation
 from gesture_teleop.daemon.policy.clutch import Anchor, JumpGuard
-from gesture_teleop.daemon.policy.config import ConfigError, check, check_positive, check_range
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.fk_gen3 import GEN3_JOINTS, tool_position
 from gesture_teleop.daemon.policy.geometry import aspect_scaled
@@ -161,7 +161,7 @@ class KinovaToolConfig:
 
 @dataclass
 class KinovaConfig:
-    profile: str = "kinova_rh8d"
+    profile: Literal["kinova_rh8d", "kinova_softhand"] = "kinova_rh8d"
     hand: Literal["rh8d", "softhand"] = "rh8d"
     primary_hand: Literal["Left", "Right"] = "Right"
     engage_gesture: Gesture = Gesture.OPEN_PALM
@@ -172,11 +172,6 @@ class KinovaConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
-        check(
-            self.profile in ("kinova_rh8d", "kinova_softhand"),
-            "profile",
-            "must be 'kinova_rh8d' or 'kinova_softhand'",
-        )
         check(self.engage_gesture != Gesture.NONE, "engage_gesture", "must be a real gesture")
 
     def build(self) -> KinovaPolicy:

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field, replace
 from typing import ClassVar, Literal
 
 import numpy as np
+from gesture_teleop.common.config import check, check_positive, check_range
 from gesture_teleop.daemon.perception.types import Handedness, HandObservation, Observation
 from gesture_teleop.daemon.policy.clutch import JumpGuard
-from gesture_teleop.daemon.policy.config import check, check_positive, check_range
 from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.geometry import angle_at, aspect_scaled, hand_size
@@ -163,7 +163,7 @@ class StretchGripperConfig:
 
 @dataclass
 class StretchConfig:
-    profile: str = "stretch"
+    profile: Literal["stretch"] = "stretch"
     pointer_hand: Literal["Left", "Right"] = "Right"
     arm_side: Literal["left", "right"] = "right"
     min_pose_visibility: float = 0.5
@@ -174,9 +174,6 @@ class StretchConfig:
     gripper: StretchGripperConfig = field(default_factory=StretchGripperConfig)
     quit: TwoPalmsConfig = field(default_factory=TwoPalmsConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
-
-    def __post_init__(self) -> None:
-        check(self.profile == "stretch", "profile", "must be 'stretch'")
 
     def build(self) -> StretchPolicy:
         return StretchPolicy(self)

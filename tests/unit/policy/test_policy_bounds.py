@@ -7,13 +7,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from gesture_teleop.common.config import read_toml
 from gesture_teleop.daemon.policy import (
     ConfigError,
     available_profiles,
     build_policy,
     profile_path,
 )
-from gesture_teleop.daemon.policy.config import load_toml
 from gesture_teleop.daemon.policy.profiles import husky_vx300, kinova, stretch
 from gesture_teleop.protocol.validation import ANGULAR_SPEED, LINEAR_SPEED
 
@@ -100,7 +100,7 @@ def number_keys(table: dict, prefix: str = "") -> list[str]:
 @pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan], ids=["inf", "-inf", "nan"])
 def test_every_gain_and_limit_must_be_finite(profile: str, bad: float) -> None:
     # presets ([presets.NAME]) are not overrides: their values are checked when chosen
-    table = load_toml(profile_path(profile))
+    table = read_toml(profile_path(profile))
     keys = [key for key in number_keys(table) if not key.startswith("presets.")]
     assert len(keys) >= 6  # the scan found the profile's scalar gains and limits
     for preset in table.get("presets", {}):

@@ -65,7 +65,7 @@ def test_bad_values_name_their_key(profile, overrides, key):
     with pytest.raises(ConfigError) as info:
         build_policy(profile, overrides)
     assert info.value.key == key
-    assert str(info.value).startswith(key + ":")
+    assert str(info.value).startswith(f"config error: {key}:")
 
 
 def test_unknown_profile_and_missing_file():
