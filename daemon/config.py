@@ -16,58 +16,55 @@ before it opens the transport, so nothing is ever sent.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, Literal
 
-from gesture_teleop.common.errors import UsageError
+from gesture_teleop.common.config import (
+    ConfigError,
+    check,
+    check_choice,
+    coerce,
+    field_types,
+    from_dict,
+    merge,
+    parse_assignment,
+    parse_value,
+    read_toml,
+)
+from gesture_teleop.protocol.transports import TRANSPORTS
+
+__all__ = ["ConfigError", "DaemonConfig", "Layer", "build_config", "load_config"]
 
 DEFAULT_CONFIG_PATH = Path("/etc/gesture-teleop/daemon.toml")
 ENV_PREFIX = "GESTURE_TELEOP_"
 CONFIG_ENV = "GESTURE_TELEOP_CONFIG"
-TRANSPORTS = ("lcm", "can", "zenoh", "inproc")
-LOG_LEVELS = ("debug", "info", "warning", "error")
 #: The longest a frozen source may keep the last command going (loop.frame_timeout_s).
 MAX_FRAME_TIMEOUT_S = 1.0
-#: A config file larger than this is not a config file.
-MAX_CONFIG_BYTES = 1 << 20
 
-
-class ConfigError(UsageError):
-    """A bad setting. ``key`` is ``section.name``; ``origin`` says where the value came from."""
-
-    def __init__(self, key: str, message: str, origin: str = "") -> None:
-        super().__init__(key, message)
-        self.key = key
-        self.origin = origin
-        where = f" (from {origin})" if origin else ""
-        self.args = (f"config error: {key}{where}: {message}",)
-
-
-def _require(ok: bool, key: str, message: str) -> None:
-    if not ok:
-        raise ConfigError(key, message)
+# Where the camera looks from (daemon/perception/operator_frame.py)
+Facing = Literal["operator", "scene"]
+ZenohMode = Literal["", "peer", "client"]  # "": the transport's default (peer)
+LogLevel = Literal["debug", "info", "warning", "error"]
 
 
 def _positive(value: float, key: str) -> None:
-    _require(math.isfinite(value) and value > 0, key, f"must be a positive number, got {value!r}")
+    check(math.isfinite(value) and value > 0, key, f"must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
 class TransportConfig:
-    name: str = "lcm"
+    name: str = "lcm"  # a registered transport (protocol/transports: TRANSPORTS)
     lcm_url: str = ""  # empty: the protocol's default (host-local udpm, ttl=0)
     can_interface: str = "socketcan"
     can_channel: str = "can0"
     channel_prefix: str = ""  # empty: the protocol's default prefix
     # zenoh (protocol/transports/zenoh_transport.py); empty: the transport's defaults
     robot_name: str = ""  # the key space gt/<robot_name>/...
-    zenoh_mode: str = ""  # peer | client
+    zenoh_mode: ZenohMode = ""
     zenoh_connect: tuple[str, ...] = ()  # e.g. ["tls/router.example:7447"]
     zenoh_listen: tuple[str, ...] = ()
     zenoh_config: str = ""  # a native Zenoh JSON5 file
@@ -78,14 +75,14 @@ class TransportConfig:
     def __post_init__(self) -> None:
         from gesture_teleop.protocol.transports.checks import check_can_interface, check_lcm_url
 
-        _require(self.name in TRANSPORTS, "transport.name", f"must be one of {TRANSPORTS}")
+        check_choice(self.name, TRANSPORTS, "transport.name")
         checks = [("transport.lcm_url", check_lcm_url, self.lcm_url)] if self.lcm_url else []
         if self.name == "can":  # python-can is imported only for a CAN config
             checks.append(("transport.can_interface", check_can_interface, self.can_interface))
-            _require(bool(self.can_channel), "transport.can_channel", "must not be empty")
-        for key, check, value in checks:
+            check(bool(self.can_channel), "transport.can_channel", "must not be empty")
+        for key, check_value, value in checks:
             try:
-                check(value)
+                check_value(value)
             except ValueError as exc:
                 raise ConfigError(key, str(exc)) from None
         if self.name == "zenoh":
@@ -99,18 +96,16 @@ class TransportConfig:
             ("transport.zenoh_connect", zt.check_endpoint, self.zenoh_connect),
             ("transport.zenoh_listen", zt.check_endpoint, self.zenoh_listen),
         )
-        for key, check, values in checks:
+        for key, check_value, values in checks:
             for value in values:
                 try:
-                    check(key, value)
+                    check_value(key, value)
                 except zt.ZenohConfigError as exc:
                     raise ConfigError(key, str(exc)[len(key) + 1 :]) from None
-        modes = ("", *zt.MODES)
-        _require(self.zenoh_mode in modes, "transport.zenoh_mode", f"must be one of {zt.MODES}")
         client_listens = self.zenoh_mode == "client" and bool(self.zenoh_listen)
-        _require(not client_listens, "transport.zenoh_listen", "a client does not listen")
+        check(not client_listens, "transport.zenoh_listen", "a client does not listen")
         config_ok = not self.zenoh_config or Path(self.zenoh_config).is_file()
-        _require(config_ok, "transport.zenoh_config", f"no such file: {self.zenoh_config}")
+        check(config_ok, "transport.zenoh_config", f"no such file: {self.zenoh_config}")
 
     def zenoh_options(self) -> dict[str, Any]:
         options: dict[str, Any] = {
@@ -136,13 +131,13 @@ class SourceConfig:
     reconnect_max_s: float = 2.0  # camera reconnect backoff cap
 
     def __post_init__(self) -> None:
-        _require(bool(self.spec.strip()), "source.spec", "must not be empty")
-        _require(self.width > 0, "source.width", "must be > 0")
-        _require(self.height > 0, "source.height", "must be > 0")
+        check(bool(self.spec.strip()), "source.spec", "must not be empty")
+        check(self.width > 0, "source.width", "must be > 0")
+        check(self.height > 0, "source.height", "must be > 0")
         _positive(self.fps, "source.fps")
         _positive(self.reconnect_max_s, "source.reconnect_max_s")
         _positive(self.replay_speed, "source.replay_speed")
-        _require(self.reconnect_max_s <= 2.0, "source.reconnect_max_s", "must be <= 2.0 s")
+        check(self.reconnect_max_s <= 2.0, "source.reconnect_max_s", "must be <= 2.0 s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,12 +145,7 @@ class CameraConfig:
     # operator: a webcam in front of the operator (their right is the image's left; the
     # preview is a mirror view); scene: behind/above the operator, looking where they look.
     # See daemon/perception/operator_frame.py for how this combines with perception.mirror.
-    facing: str = "operator"
-
-    def __post_init__(self) -> None:
-        from gesture_teleop.daemon.perception.operator_frame import FACINGS
-
-        _require(self.facing in FACINGS, "camera.facing", f"must be one of {list(FACINGS)}")
+    facing: Facing = "operator"
 
 
 @dataclass(frozen=True, slots=True)
@@ -165,13 +155,13 @@ class PerceptionConfig:
     models_dir: str = ""
     # full | lite (the cached hand landmarker) | auto (time both on the first frames and
     # keep full if it fits the frame rate, else lite: daemon/perception/auto_variant.py)
-    model_variant: str = "full"
+    model_variant: Literal["full", "lite", "auto"] = "full"
     fetch_models: bool = True  # fetch missing models from PyPI (see `gesture-daemon models`)
     mirror: bool = False  # the delivered image is already mirrored (a selfie driver)
-    num_hands: int = 2
+    num_hands: Literal[1, 2] = 2
     # parallel: one landmarker per hand, all run concurrently on the whole frame; single:
     # the same one after the other on one thread (daemon/perception/parallel_hands.py)
-    hand_tracker: str = "parallel"
+    hand_tracker: Literal["parallel", "single"] = "parallel"
     # while a hand is tracked and another is missing, look for it on every k-th frame
     # (palm detection costs as much as tracking a hand); a new hand waits <= k-1 frames
     palm_search_every: int = 2
@@ -191,33 +181,28 @@ class PerceptionConfig:
         if self.operator:
             from gesture_teleop.daemon.perception.classifier import OPERATOR_NAME
 
-            _require(
+            check(
                 bool(OPERATOR_NAME.match(self.operator)),
                 "perception.operator",
                 "letters, digits, '.', '_' or '-' (max 64), starting with a letter or digit",
             )
-        variants = ("full", "lite", "auto")
-        _require(self.model_variant in variants, "perception.model_variant", f"one of {variants}")
-        _require(
+        check(
             not (self.model_variant == "auto" and self.hand_model),
             "perception.model_variant",
             "auto picks between the cached full and lite models; not with hand_model",
         )
-        _require(self.num_hands in (1, 2), "perception.num_hands", "must be 1 or 2")
-        trackers = ("parallel", "single")
-        _require(self.hand_tracker in trackers, "perception.hand_tracker", f"one of {trackers}")
         every = self.palm_search_every
-        _require(1 <= every <= 30, "perception.palm_search_every", "must be in 1..30 frames")
+        check(1 <= every <= 30, "perception.palm_search_every", "must be in 1..30 frames")
         for name in ("min_detection_confidence", "min_presence_confidence"):
             value = getattr(self, name)
-            _require(0.0 <= value <= 1.0, f"perception.{name}", "must be in [0, 1]")
+            check(0.0 <= value <= 1.0, f"perception.{name}", "must be in [0, 1]")
         value = self.min_tracking_confidence
-        _require(0.0 <= value <= 1.0, "perception.min_tracking_confidence", "must be in [0, 1]")
+        check(0.0 <= value <= 1.0, "perception.min_tracking_confidence", "must be in [0, 1]")
         for name in ("debounce_enter_frames", "debounce_exit_frames"):
-            _require(1 <= getattr(self, name) <= 100, f"perception.{name}", "must be in 1..100")
+            check(1 <= getattr(self, name) <= 100, f"perception.{name}", "must be in 1..100")
         _positive(self.filter_min_cutoff, "perception.filter_min_cutoff")
         _positive(self.filter_d_cutoff, "perception.filter_d_cutoff")
-        _require(self.filter_beta >= 0, "perception.filter_beta", "must be >= 0")
+        check(self.filter_beta >= 0, "perception.filter_beta", "must be >= 0")
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,8 +212,8 @@ class PolicyConfig:
     overrides: Mapping[str, Any] = field(default_factory=dict)  # gains/limits, profile keys
 
     def __post_init__(self) -> None:
-        _require(bool(self.profile), "policy.profile", "must not be empty")
-        _require(isinstance(self.overrides, Mapping), "policy.overrides", "must be a table")
+        check(bool(self.profile), "policy.profile", "must not be empty")
+        check(isinstance(self.overrides, Mapping), "policy.overrides", "must be a table")
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,17 +226,17 @@ class LoopConfig:
 
     def __post_init__(self) -> None:
         _positive(self.command_rate_hz, "loop.command_rate_hz")
-        _require(self.command_rate_hz <= 1000, "loop.command_rate_hz", "must be <= 1000")
+        check(self.command_rate_hz <= 1000, "loop.command_rate_hz", "must be <= 1000")
         _positive(self.heartbeat_rate_hz, "loop.heartbeat_rate_hz")
-        _require(self.heartbeat_rate_hz <= 100, "loop.heartbeat_rate_hz", "must be <= 100")
+        check(self.heartbeat_rate_hz <= 100, "loop.heartbeat_rate_hz", "must be <= 100")
         _positive(self.frame_timeout_s, "loop.frame_timeout_s")
-        _require(
+        check(
             self.frame_timeout_s <= MAX_FRAME_TIMEOUT_S,
             "loop.frame_timeout_s",
             f"must be <= {MAX_FRAME_TIMEOUT_S} s (a frozen camera keeps the last command "
             f"going this long), got {self.frame_timeout_s}",
         )
-        _require(1 <= self.stop_repeats <= 100, "loop.stop_repeats", "must be in 1..100")
+        check(1 <= self.stop_repeats <= 100, "loop.stop_repeats", "must be in 1..100")
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,15 +252,15 @@ class PreviewConfig:
     client_timeout_s: float = 10.0  # an idle or stuck client socket is closed after this
 
     def __post_init__(self) -> None:
-        _require(0 <= self.port <= 65535, "preview.port", "must be in 0..65535")
-        _require(bool(self.bind), "preview.bind", "must not be empty")
+        check(0 <= self.port <= 65535, "preview.port", "must be in 0..65535")
+        check(bool(self.bind), "preview.bind", "must not be empty")
         for name in self.allowed_hosts:
             ok = bool(name) and name.isprintable() and not any(c in name for c in " /@?#")
-            _require(ok, "preview.allowed_hosts", f"not a host name: {name!r}")
-        _require(1 <= self.max_clients <= 64, "preview.max_clients", "must be in 1..64")
+            check(ok, "preview.allowed_hosts", f"not a host name: {name!r}")
+        check(1 <= self.max_clients <= 64, "preview.max_clients", "must be in 1..64")
         _positive(self.client_timeout_s, "preview.client_timeout_s")
-        _require(self.client_timeout_s <= 60, "preview.client_timeout_s", "must be <= 60 s")
-        _require(10 <= self.jpeg_quality <= 100, "preview.jpeg_quality", "must be in 10..100")
+        check(self.client_timeout_s <= 60, "preview.client_timeout_s", "must be <= 60 s")
+        check(10 <= self.jpeg_quality <= 100, "preview.jpeg_quality", "must be in 10..100")
         _positive(self.max_fps, "preview.max_fps")
 
 
@@ -287,20 +272,19 @@ class RecordConfig:
 
     def __post_init__(self) -> None:
         fps = self.mcap_image_fps
-        _require(math.isfinite(fps) and 0 <= fps <= 60, "record.mcap_image_fps", "must be 0..60")
+        check(math.isfinite(fps) and 0 <= fps <= 60, "record.mcap_image_fps", "must be 0..60")
         quality = self.mcap_jpeg_quality
-        _require(10 <= quality <= 100, "record.mcap_jpeg_quality", "must be in 10..100")
+        check(10 <= quality <= 100, "record.mcap_jpeg_quality", "must be in 10..100")
 
 
 @dataclass(frozen=True, slots=True)
 class ServiceConfig:
-    log_level: str = "info"
+    log_level: LogLevel = "info"
     status_interval_s: float = 1.0  # systemd STATUS= and the log line
     ready_timeout_s: float = 5.0  # READY=1 even without a first frame (camera missing) after this
 
     def __post_init__(self) -> None:
         _positive(self.ready_timeout_s, "service.ready_timeout_s")
-        _require(self.log_level in LOG_LEVELS, "service.log_level", f"must be one of {LOG_LEVELS}")
         _positive(self.status_interval_s, "service.status_interval_s")
 
 
@@ -347,68 +331,27 @@ class DaemonConfig:
 Layer = dict[str, dict[str, tuple[Any, str]]]  # section -> key -> (value, origin)
 
 
-def _coerce(raw: Any, kind: Any, key: str, origin: str) -> Any:
-    """Turn a TOML/env/flag value into the field's type, or raise a ConfigError."""
-    try:
-        if kind is bool:
-            if isinstance(raw, bool):
-                return raw
-            if isinstance(raw, str) and raw.strip().lower() in ("1", "true", "yes", "on"):
-                return True
-            if isinstance(raw, str) and raw.strip().lower() in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if kind is int:
-            if isinstance(raw, bool) or (isinstance(raw, float) and not raw.is_integer()):
-                raise ValueError
-            return int(raw)
-        if kind is float:
-            if isinstance(raw, bool):
-                raise ValueError
-            value = float(raw)
-            if not math.isfinite(value):
-                raise ValueError
-            return value
-        if kind is str:
-            if not isinstance(raw, str):
-                raise ValueError
-            return raw
-        if kind == tuple[str, ...]:  # a TOML array, or a comma-separated env/flag value
-            items = raw.split(",") if isinstance(raw, str) else raw
-            if not isinstance(items, list | tuple) or not all(isinstance(i, str) for i in items):
-                raise ValueError
-            return tuple(i.strip() for i in items if i.strip())
-    except (TypeError, ValueError, OverflowError):
-        name = "a list of strings" if kind == tuple[str, ...] else getattr(kind, "__name__", kind)
-        raise ConfigError(key, f"expected {name}, got {raw!r}", origin) from None
-    if isinstance(raw, Mapping):  # policy.overrides
-        return dict(raw)
-    raise ConfigError(key, f"expected a table, got {raw!r}", origin)
-
-
 def build_config(*layers: Layer, path: str = "") -> DaemonConfig:
-    """Merge layers (later wins) over the defaults and validate every section."""
+    """Merge layers (later wins; tables such as policy.overrides merge) over the defaults
+    and validate every section (common/config.py coerces by the field types)."""
     sections: dict[str, Any] = {}
     for section, cls in SECTIONS.items():
-        hints = get_type_hints(cls)
+        types = field_types(cls)
         values: dict[str, Any] = {}
         origins: dict[str, str] = {}
         for layer in layers:
             for key, (raw, origin) in layer.get(section, {}).items():
                 full = f"{section}.{key}"
-                if key not in hints:
-                    known = ", ".join(f.name for f in dataclasses.fields(cls))
+                if key not in types:
+                    known = ", ".join(sorted(types))
                     raise ConfigError(full, f"unknown key (known: {known})", origin)
-                if section == "policy" and key == "overrides":
-                    values[key] = deep_merge(values.get(key, {}), _coerce(raw, dict, full, origin))
-                else:
-                    values[key] = _coerce(raw, hints[key], full, origin)
-                origins[key] = origin
-        try:
-            sections[section] = cls(**values)
-        except ConfigError as exc:
-            name = exc.key.split(".", 1)[-1]
-            raise ConfigError(exc.key, exc.message, origins.get(name, "")) from None
+                try:  # each layer's value is checked, even one a later layer replaces
+                    coerce(types[key], raw, full, text=True)
+                except ConfigError as exc:
+                    raise exc.from_source(origin) from None
+                values = merge(values, {key: raw})
+                origins[full] = origin
+        sections[section] = from_dict(cls, values, section, origins, text=True)
     return DaemonConfig(**sections, path=path)
 
 
@@ -416,24 +359,8 @@ def file_layer(path: Path) -> Layer:
     """The TOML file as a layer. Whatever is wrong with the file (missing, unreadable, not
     UTF-8, not TOML, nested too deep) is a ConfigError, never a crash: SIGHUP relies on it."""
     origin = str(path)
-    try:
-        with path.open("rb") as handle:
-            raw = handle.read(MAX_CONFIG_BYTES + 1)
-        if len(raw) > MAX_CONFIG_BYTES:
-            raise ConfigError("config", f"{path}: larger than {MAX_CONFIG_BYTES} bytes")
-        data = tomllib.loads(raw.decode("utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("config", f"file not found: {path}") from None
-    except OSError as exc:
-        raise ConfigError("config", f"cannot read {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError("config", f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("config", f"{path}: invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError("config", f"{path}: invalid TOML: nested too deeply") from None
     layer: Layer = {}
-    for section, table in data.items():
+    for section, table in read_toml(path).items():
         if section not in SECTIONS:
             raise ConfigError(section, f"unknown section (known: {', '.join(SECTIONS)})", origin)
         if not isinstance(table, dict):
@@ -456,40 +383,18 @@ def env_layer(environ: Mapping[str, str]) -> Layer:
         origin = f"env {name}"
         value: Any = raw
         if section == "policy" and key == "overrides":
-            value = parse_inline_table(raw, f"{section}.{key}", origin)
+            value = parse_value(raw)
+            if not isinstance(value, dict):
+                message = f"expected an inline TOML table, got {raw!r}"
+                raise ConfigError(f"{section}.{key}", message, origin)
         layer.setdefault(section, {})[key] = (value, origin)
     return layer
 
 
-def parse_inline_table(text: str, key: str, origin: str) -> dict[str, Any]:
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except (tomllib.TOMLDecodeError, KeyError, RecursionError):
-        value = None
-    if not isinstance(value, dict):
-        raise ConfigError(key, f"expected an inline TOML table, got {text!r}", origin)
-    return value
-
-
 def parse_override(assignment: str) -> dict[str, Any]:
     """``limits.v_max=0.5`` -> ``{"limits": {"v_max": 0.5}}`` (the value is TOML: numbers,
-    booleans, strings, arrays)."""
-    key, sep, text = assignment.partition("=")
-    key = key.strip()
-    origin = f"flag --gain {assignment}"
-    if not sep or not key:
-        raise ConfigError("policy.overrides", "expected KEY=VALUE", origin)
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except (tomllib.TOMLDecodeError, RecursionError):
-        value = text.strip()  # a bare word is a string
-    result: dict[str, Any] = {}
-    node = result
-    parts = key.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
-    return result
+    booleans, strings, arrays; a bare word is a string)."""
+    return parse_assignment(assignment, "policy.overrides", f"flag --gain {assignment}")
 
 
 def resolve_config_path(flag_path: str | None, environ: Mapping[str, str]) -> Path | None:
@@ -512,13 +417,3 @@ def load_config(
     layers = [file_layer(path)] if path else []
     layers += [env_layer(environ), flags or {}]
     return build_config(*layers, path=str(path or ""))
-
-
-def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    merged = dict(base)
-    for key, value in extra.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = deep_merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged

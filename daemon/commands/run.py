@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 
+from gesture_teleop.common.config import merge
 from gesture_teleop.daemon.config import Layer, parse_override
 
 HELP = "run the teleop service: camera -> gestures -> policy -> LCM/CAN (the default)"
@@ -169,9 +170,7 @@ def flag_layer(args: argparse.Namespace) -> Layer:
         layer.setdefault("perception", {})["fetch_models"] = (False, "flag --no-fetch")
     overrides: dict = {}
     for assignment in getattr(args, "gain", None) or ():
-        from gesture_teleop.daemon.config import deep_merge
-
-        overrides = deep_merge(overrides, parse_override(assignment))
+        overrides = merge(overrides, parse_override(assignment))
     if overrides:
         layer.setdefault("policy", {})["overrides"] = (overrides, "flag --gain")
     return layer

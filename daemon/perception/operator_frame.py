@@ -36,13 +36,13 @@ goes through this same step as the live camera did.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import get_args
 
 import numpy as np
+from gesture_teleop.daemon.config import Facing
 from gesture_teleop.daemon.perception.types import HandObservation, Observation
 
-Facing = Literal["operator", "scene"]
-FACINGS: tuple[Facing, ...] = ("operator", "scene")
+FACINGS: tuple[Facing, ...] = get_args(Facing)
 
 # MediaPipe pose landmarks that come in (left, right) pairs: eyes, ear, mouth, shoulders,
 # elbows, wrists, hands, hips, knees, ankles, heels, feet.
