@@ -26,17 +26,31 @@ import time
 from pathlib import Path
 
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_USAGE, OneLineParser, report
+from gesture_teleop.sim_endpoint.config import WATCHDOG_FEEDS, WATCHDOG_STOPS, EndpointConfig
 from gesture_teleop.sim_endpoint.robots import ROBOTS
 from gesture_teleop.sim_endpoint.scenes import DEFAULT_SCENE, SCENES
 
 log = logging.getLogger("gesture-sim")
 PROG = "gesture-sim"
-# EndpointConfig field -> the flag that sets it (for one-line errors naming the flag)
+# EndpointConfig key -> the flag that sets it (the source a ConfigError names)
 CONFIG_FLAGS = {
+    "robot": "--robot",
+    "scene": "--scene",
+    "realtime": "--realtime",
+    "gui": "--gui",
+    "state_rate_hz": "--state-rate",
     "watchdog_ms": "--watchdog-ms",
-    "state rate": "--state-rate",
+    "watchdog_feed": "--watchdog-feed",
+    "watchdog_stop": "--watchdog-stop",
     "snapshot_every_s": "--snapshot-every",
+    "snapshot_dir": "--snapshot-dir",
     "duration_s": "--duration",
+    "view.rate_hz": "--view-rate",
+    "view.size": "--view-size",
+    "view.width": "--view-size",
+    "view.height": "--view-size",
+    "view.jpeg_quality": "--view-quality",
+    "view.cpu_budget": "--view-cpu",
 }
 
 
@@ -88,14 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--watchdog-feed",
-        choices=("auto", "base", "any"),
+        choices=WATCHDOG_FEEDS,
         default="auto",
         help="commands that refresh the watchdog: BaseVelocity only, any command, or auto "
         "(base for mobile robots, any for fixed arms; default)",
     )
     sim.add_argument(
         "--watchdog-stop",
-        choices=("brake", "ramp"),
+        choices=WATCHDOG_STOPS,
         default="brake",
         help="on a watchdog trip: brake the base at once (deadman, default) or ramp it down "
         "at the acceleration limit",
@@ -178,6 +192,38 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def endpoint_config(args: argparse.Namespace) -> EndpointConfig:
+    """The run configuration from the flags; a ConfigError names the key and the flag."""
+    from gesture_teleop.common.config import ConfigError, from_dict
+
+    width, _, height = args.view_size.partition("x")
+    if not (width.isdigit() and height.isdigit()):
+        message = f"{args.view_size!r}: expected WIDTHxHEIGHT, e.g. 320x240"
+        raise ConfigError("view.size", message, "flag --view-size")
+    values = {
+        "robot": args.robot,
+        "scene": args.scene,
+        "realtime": args.realtime,
+        "gui": args.gui,
+        "state_rate_hz": args.state_rate,
+        "watchdog_ms": args.watchdog_ms,
+        "watchdog_feed": args.watchdog_feed,
+        "watchdog_stop": args.watchdog_stop,
+        "snapshot_every_s": args.snapshot_every,
+        "snapshot_dir": args.snapshot_dir,
+        "duration_s": args.duration,
+        "view": {
+            "rate_hz": args.view_rate,
+            "width": int(width),
+            "height": int(height),
+            "jpeg_quality": args.view_quality,
+            "cpu_budget": args.view_cpu,
+        },
+    }
+    sources = {key: f"flag {flag}" for key, flag in CONFIG_FLAGS.items()}
+    return from_dict(EndpointConfig, values, sources=sources)
+
+
 def record_config(args: argparse.Namespace):
     """The recorder settings from the flags, or None; ValueError names what is wrong."""
     if args.record_dataset is None and args.record_mcap is None:
@@ -216,10 +262,10 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s gesture-sim %(levelname)s %(message)s",
     )
+    from gesture_teleop.common.config import ConfigError
     from gesture_teleop.common.notify import Notifier
     from gesture_teleop.protocol.authority import NO_KEY_WARNING, KeyFileError
     from gesture_teleop.protocol.transports import key_from_args, transport_from_args
-    from gesture_teleop.sim_endpoint.config import EndpointConfig, ViewConfig
 
     try:  # before anything loads PyBullet (it prints its banner): a bad key is one line
         key_from_args(args)
@@ -229,36 +275,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.gui and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--gui needs a display (DISPLAY is not set)")
     try:
-        width, _, height = args.view_size.partition("x")
-        if not (width.isdigit() and height.isdigit()):
-            raise ValueError(f"--view-size {args.view_size!r}: expected WIDTHxHEIGHT, e.g. 320x240")
-        view = ViewConfig(
-            rate_hz=args.view_rate,
-            width=int(width),
-            height=int(height),
-            jpeg_quality=args.view_quality,
-            cpu_budget=args.view_cpu,
-        )
-        config = EndpointConfig(
-            robot=args.robot,
-            scene=args.scene,
-            realtime=args.realtime,
-            gui=args.gui,
-            state_rate_hz=args.state_rate,
-            watchdog_ms=args.watchdog_ms,
-            watchdog_feed=args.watchdog_feed,
-            watchdog_stop=args.watchdog_stop,
-            snapshot_every_s=args.snapshot_every,
-            snapshot_dir=args.snapshot_dir,
-            duration_s=args.duration,
-            view=view,
-        )
+        config = endpoint_config(args)
         recording = record_config(args)
         if recording is not None:
             recording.check_against(config.physics_hz)
+    except ConfigError as exc:
+        return report(exc, PROG, EXIT_USAGE)
     except ValueError as exc:
-        flag = next((f for name, f in CONFIG_FLAGS.items() if str(exc).startswith(name)), "")
-        parser.error(f"argument {flag}: {exc}" if flag else str(exc))
+        parser.error(str(exc))
     check_transport_flags(parser, args)
     try:
         transport = transport_from_args(args)

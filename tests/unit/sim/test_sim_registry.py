@@ -37,7 +37,7 @@ def test_unknown_names_and_bad_settings_are_refused():
         EndpointConfig(robot="stretch", scene="moon")
     with pytest.raises(ValueError, match="watchdog"):
         EndpointConfig(robot="stretch", watchdog_ms=0)
-    with pytest.raises(ValueError, match="state rate"):
+    with pytest.raises(ValueError, match="state_rate_hz"):
         EndpointConfig(robot="stretch", state_rate_hz=1000)
     with pytest.raises(ValueError, match="limits"):
         HuskyVX300Config(max_accel=-1.0)
