@@ -66,24 +66,27 @@ def profile_id(policy: TeleopPolicy) -> ProfileId:
 
 
 def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
-    """The profile's policy with its overrides, or a ConfigError naming the key."""
+    """The profile's policy with its overrides, or a ConfigError naming the key (a profile
+    key is named under ``policy.overrides`` when overrides were given, as they may set it)."""
     from gesture_teleop.daemon.policy import build_policy
 
     profile, overrides = config.policy.profile, dict(config.policy.overrides)
     if config.policy.preset:
         overrides["preset"] = config.policy.preset
+    source = f"profile {profile!r}"
     try:
         return build_policy(profile, overrides or None)
-    except (ValueError, KeyError, TypeError) as exc:
-        key = getattr(exc, "key", "")
-        message = getattr(exc, "message", None) or str(exc).strip("'\"")
-        if key == "preset" and config.policy.preset:
-            full = "policy.preset"
-        elif key:
-            full = f"policy.overrides.{key}" if overrides else f"policy.{key}"
+    except ConfigError as exc:
+        if exc.key == "preset" and config.policy.preset:
+            key = "policy.preset"
+        elif exc.key in ("profile", ""):
+            key = "policy.profile"
         else:
-            full = "policy.profile" if not overrides else "policy"
-        raise ConfigError(full, message, f"profile {profile!r}") from None
+            key = f"policy.overrides.{exc.key}" if overrides else f"policy.{exc.key}"
+        raise ConfigError(key, exc.message, source) from None
+    except (ValueError, KeyError, TypeError) as exc:  # a profile that builds no policy
+        message = str(exc).strip("'\"")
+        raise ConfigError("policy" if overrides else "policy.profile", message, source) from None
 
 
 def check_gestures(config: DaemonConfig) -> None:
@@ -124,9 +127,7 @@ def build_feed(config: DaemonConfig) -> Feed:
         return LiveFeed(opener, reconnect_max_s=config.source.reconnect_max_s).start()
     try:
         source = LoopingSource(opener) if config.source.loop else opener()
-    except (OSError, ValueError, sources.SourceConfigError) as exc:
-        raise ConfigError("source.spec", str(exc)) from None
-    except sources.SourceError as exc:
+    except (OSError, ValueError, sources.SourceError) as exc:
         raise ConfigError("source.spec", str(exc)) from None
     retryable = (sources.CorruptFrame,)
     if config.loop.as_fast_as_possible:
