@@ -131,7 +131,7 @@ def build_perception(
         auto = p.model_variant == "auto"
         variant = "full" if auto else p.model_variant
         paths = models_from_args(model_namespace(config, variant), need_pose=needs_pose)
-        options = {
+        options: dict[str, Any] = {
             "num_hands": p.num_hands,
             "min_hand_detection_confidence": p.min_detection_confidence,
             "min_hand_presence_confidence": p.min_presence_confidence,
