@@ -9,9 +9,11 @@ Sources, lowest priority first:
    ``GESTURE_TELEOP_LOOP_COMMAND_RATE_HZ=50``), parsed by the key's type;
 4. command-line flags.
 
-Every value is checked when the config is built. A bad value raises ``ConfigError``
-naming the key and where it came from; the daemon prints it on one line and exits 2
-before it opens the transport, so nothing is ever sent.
+Every value is checked when the config is built (common/config.py: coerced by the field
+types, ``Literal`` fields being the choices; bounds in each section's ``__post_init__``,
+which names its keys from the root, ``loop.frame_timeout_s``). A bad value raises
+``ConfigError`` naming the key and where it came from; the daemon prints it on one line and
+exits 2 before it opens the transport, so nothing is ever sent.
 """
 
 from __future__ import annotations
