@@ -52,7 +52,7 @@ from typing import Any, Protocol
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.config import LoopConfig
 from gesture_teleop.daemon.feeds import Feed, wall_us
-from gesture_teleop.daemon.perception.types import Frame, Observation
+from gesture_teleop.daemon.perception.types import Frame, Perceived
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.robotlink import STATUS_TEXT, LinkView, RobotLink
@@ -77,13 +77,6 @@ log = logging.getLogger(__name__)
 MODEL_VARIANTS = {"full": ModelVariant.FULL, "lite": ModelVariant.LITE}  # Heartbeat.model_variant
 EARLY_FRACTION = 0.8  # a frame's commands may go out this early in the command period
 ROBOT_WAIT_S = 0.5  # at start, how long the loop waits to hear the robot and take its lease
-
-
-@dataclass(slots=True)
-class Perceived:
-    observation: Observation
-    track_ms: float
-    classify_ms: float
 
 
 class Perceive(Protocol):

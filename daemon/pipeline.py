@@ -1,7 +1,7 @@
 """The perception stage of the loop: frame -> hands (+ pose) -> MLP -> One Euro -> debounce
 -> operator frame.
 
-``Perception(frame)`` returns a :class:`~gesture_teleop.daemon.loop.Perceived` (the
+``Perception(frame)`` returns a :class:`~gesture_teleop.daemon.perception.types.Perceived` (the
 Observation for the policy plus per-stage times). Image frames go through the MediaPipe
 trackers; trace records (already tracked, raw camera coordinates) skip straight to the
 classifier, so a replayed trace exercises the same classifier, filter, debounce and
@@ -18,11 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from gesture_teleop.daemon.config import DaemonConfig
-from gesture_teleop.daemon.loop import Perceived
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
 from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
-from gesture_teleop.daemon.perception.types import Frame, Observation
+from gesture_teleop.daemon.perception.types import Frame, Observation, Perceived
 
 
 class Perception:

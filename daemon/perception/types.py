@@ -80,3 +80,13 @@ class Observation:
             if hand.handedness == side:
                 return hand
         return None
+
+
+@dataclass(slots=True)
+class Perceived:
+    """What the perception stage gives the loop for one frame: the Observation for the
+    policy and how long tracking and classification took (ms)."""
+
+    observation: Observation
+    track_ms: float
+    classify_ms: float

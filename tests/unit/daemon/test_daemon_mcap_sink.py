@@ -4,9 +4,8 @@ them; `close()` finishes a file the `mcap` reader opens."""
 from __future__ import annotations
 
 import numpy as np
-from gesture_teleop.daemon.loop import Perceived
 from gesture_teleop.daemon.mcap_sink import McapSink
-from gesture_teleop.daemon.perception.types import Frame, HandObservation, Observation
+from gesture_teleop.daemon.perception.types import Frame, HandObservation, Observation, Perceived
 from gesture_teleop.daemon.policy.base import Commands
 from gesture_teleop.protocol.messages import DaemonState, ModeState, ProfileId, TeleopMode
 from mcap.reader import make_reader
