@@ -13,15 +13,17 @@ pose tracker is built and run only when the profile needs it.
 from __future__ import annotations
 
 import time
-from argparse import Namespace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesture_teleop.daemon.config import DaemonConfig
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
 from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
 from gesture_teleop.daemon.perception.types import Frame, Observation, Perceived
+
+if TYPE_CHECKING:
+    from gesture_teleop.daemon.perception.models import ModelPaths, Variant
 
 
 class Perception:
@@ -80,14 +82,18 @@ class Perception:
                 tracker.close()
 
 
-def model_namespace(config: DaemonConfig, variant: str | None = None) -> Namespace:
+def model_paths(config: DaemonConfig, variant: Variant, *, need_pose: bool) -> ModelPaths:
+    """The model files ``config.perception`` names (``variant`` of the cached hand model)."""
+    from gesture_teleop.daemon.perception.models import resolve_models
+
     p = config.perception
-    return Namespace(
+    return resolve_models(
         models_dir=p.models_dir or None,
-        model_variant=variant or p.model_variant,
+        variant=variant,
         hand_model=p.hand_model or None,
         pose_model=p.pose_model or None,
-        no_fetch=not p.fetch_models,
+        allow_fetch=p.fetch_models,
+        need_pose=need_pose,
     )
 
 
@@ -119,7 +125,6 @@ def build_perception(
     if needs_trackers:
         from gesture_teleop.daemon.perception.auto_variant import AutoVariantHands
         from gesture_teleop.daemon.perception.hands import HandTracker
-        from gesture_teleop.daemon.perception.models import models_from_args
         from gesture_teleop.daemon.perception.parallel_hands import (
             ParallelHandTracker,
             ParallelTrackingConfig,
@@ -128,8 +133,8 @@ def build_perception(
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
         auto = p.model_variant == "auto"
-        variant = "full" if auto else p.model_variant
-        paths = models_from_args(model_namespace(config, variant), need_pose=needs_pose)
+        variant: Variant = "lite" if p.model_variant == "lite" else "full"  # auto starts full
+        paths = model_paths(config, variant, need_pose=needs_pose)
         options = {
             "num_hands": p.num_hands,
             "min_hand_detection_confidence": p.min_detection_confidence,
@@ -146,7 +151,7 @@ def build_perception(
             return tracker(model, config=search, **options)
 
         if auto:
-            lite = models_from_args(model_namespace(config, "lite"), need_pose=False).hand
+            lite = model_paths(config, "lite", need_pose=False).hand
             model = {"full": paths.hand, "lite": lite}
             hands = AutoVariantHands(
                 lambda v: hand_tracker(model[v]), frame_budget_s=frame_budget_s

@@ -619,31 +619,50 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, auto: bool = False) 
     )
 
 
-def models_from_args(args: argparse.Namespace, *, need_pose: bool = True) -> ModelPaths:
-    """Resolve the model flags: explicit --hand-model/--pose-model win; anything not given
-    comes from the verified cache (fetched when missing unless --no-fetch). With
-    ``need_pose=False`` an explicit --hand-model alone is enough (``pose`` is then the cache
-    path, which may not exist)."""
-    hand = getattr(args, "hand_model", None)
-    pose = getattr(args, "pose_model", None)
+def resolve_models(
+    *,
+    models_dir: Path | str | None = None,
+    variant: Variant = "full",
+    hand_model: Path | str | None = None,
+    pose_model: Path | str | None = None,
+    allow_fetch: bool = True,
+    need_pose: bool = True,
+) -> ModelPaths:
+    """The model files to load: an explicit ``hand_model``/``pose_model`` wins (checked to be
+    a bundle of the right kind); anything not given comes from the verified cache in
+    ``models_dir`` (fetched when missing if ``allow_fetch``). With ``need_pose=False`` an
+    explicit ``hand_model`` alone is enough (``pose`` is then the cache path, which may not
+    exist)."""
+    hand = Path(hand_model) if hand_model is not None else None
+    pose = Path(pose_model) if pose_model is not None else None
     if hand is not None:
-        check_task_file(Path(hand), HAND_BUNDLE_MEMBERS)
+        check_task_file(hand, HAND_BUNDLE_MEMBERS)
     if pose is not None:
-        check_task_file(Path(pose), POSE_BUNDLE_MEMBERS)
+        check_task_file(pose, POSE_BUNDLE_MEMBERS)
     if hand is not None and (pose is not None or not need_pose):
-        return ModelPaths(Path(hand), Path(pose) if pose else _cache_paths(args).pose)
+        return ModelPaths(hand, pose or _cache_paths(models_dir, variant).pose)
     cached = ensure_models(
-        getattr(args, "models_dir", None),
-        variant=getattr(args, "model_variant", "full"),
-        allow_fetch=not getattr(args, "no_fetch", False),
+        Path(models_dir) if models_dir else None, variant=variant, allow_fetch=allow_fetch
     )
-    return ModelPaths(Path(hand) if hand else cached.hand, Path(pose) if pose else cached.pose)
+    return ModelPaths(hand or cached.hand, pose or cached.pose)
 
 
-def _cache_paths(args: argparse.Namespace) -> ModelPaths:
-    models_dir = Path(getattr(args, "models_dir", None) or default_models_dir())
-    variant = getattr(args, "model_variant", "full")
+def models_from_args(args: argparse.Namespace, *, need_pose: bool = True) -> ModelPaths:
+    """:func:`resolve_models` from the flags of :func:`add_model_arguments` (a command that
+    lacks one of them gets its default)."""
+    return resolve_models(
+        models_dir=getattr(args, "models_dir", None),
+        variant=getattr(args, "model_variant", "full"),
+        hand_model=getattr(args, "hand_model", None),
+        pose_model=getattr(args, "pose_model", None),
+        allow_fetch=not getattr(args, "no_fetch", False),
+        need_pose=need_pose,
+    )
+
+
+def _cache_paths(models_dir: Path | str | None, variant: Variant) -> ModelPaths:
+    folder = Path(models_dir or default_models_dir())
     return ModelPaths(
-        models_dir / BUNDLES[f"hand_{variant}"].filename,
-        models_dir / BUNDLES["pose_full"].filename,
+        folder / BUNDLES[f"hand_{variant}"].filename,
+        folder / BUNDLES["pose_full"].filename,
     )

@@ -196,6 +196,17 @@ def test_explicit_task_files_are_checked(tmp_path: Path) -> None:
         ["--hand-model", str(hand_copy), "--no-fetch", "--models-dir", "/nope"]
     )
     assert models.models_from_args(args, need_pose=False).hand == hand_copy
+    # The typed call the daemon makes from its config, without a Namespace: the same answers.
+    explicit = {"hand_model": hand_copy, "models_dir": "/nope"}
+    assert models.resolve_models(**explicit, pose_model=pose_copy) == models.ModelPaths(
+        hand_copy, pose_copy
+    )
+    alone = models.resolve_models(**explicit, allow_fetch=False, need_pose=False)
+    assert alone == models.ModelPaths(
+        hand_copy, Path("/nope", models.BUNDLES["pose_full"].filename)
+    )
+    with pytest.raises(models.ModelUnavailableError, match=r"hand_detector\.tflite"):
+        models.resolve_models(hand_model=pose_copy, pose_model=pose_copy)
     # The wrong kind of bundle, or not a bundle at all: clear errors.
     args = parser.parse_args(["--hand-model", str(pose_copy)])
     with pytest.raises(models.ModelUnavailableError, match=r"hand_detector\.tflite"):
