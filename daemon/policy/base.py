@@ -17,6 +17,7 @@ from gesture_teleop.protocol.messages import (
     Gripper,
     HandJoints,
     ModeState,
+    ProfileId,
     RobotState,
 )
 
@@ -40,6 +41,13 @@ class TeleopPolicy(ABC):
 
     #: True when the profile needs body-pose landmarks (the loop runs the pose model only then).
     needs_pose: bool = False
+    #: What the Heartbeat says this daemon drives (a profile may set it per instance).
+    profile_id: ProfileId = ProfileId.NONE
+
+    @property
+    def hold_reason(self) -> str:
+        """Why target modes hold (for the operator), "" when they may engage."""
+        return ""
 
     @abstractmethod
     def step(self, obs: Observation) -> Commands:

@@ -48,7 +48,6 @@ from gesture_teleop.protocol.messages import (
     Gripper,
     HandJoints,
     ModeState,
-    ProfileId,
     RobotState,
     TeleopMode,
 )
@@ -128,8 +127,6 @@ class EStopDetector:
 
 class ProfilePolicy(TeleopPolicy):
     """Common state and safety semantics; subclasses implement ``_control``."""
-
-    profile_id: ProfileId = ProfileId.NONE
 
     def __init__(self, safety: SafetyConfig) -> None:
         self.safety = safety
