@@ -266,6 +266,21 @@ class TeleopLoop:
         if link is not None:
             link.add_listener(self._on_robot_state)
 
+    # -- changes from outside (SIGHUP) -----------------------------------------------------
+
+    def swap_policy(self, policy: TeleopPolicy, profile_name: str) -> None:
+        """Hand control to ``policy``: the old one's stop goes out first (its clutch lets
+        go, its targets hold), then the Heartbeat names the new profile."""
+        self.publisher.publish_commands(self.policy.stop(self.policy_time(self.clock())), wall_us())
+        self.policy = policy
+        self.profile = policy.profile_id
+        self.profile_name = profile_name
+
+    def apply_settings(self, settings: LoopConfig, status_interval_s: float) -> None:
+        """New rates, timeouts and stop repeats, from the next iteration on."""
+        self.settings = settings
+        self.status_interval_s = status_interval_s
+
     # -- one frame ------------------------------------------------------------------------
 
     def process(self, frame: Frame) -> Commands | None:
@@ -469,7 +484,7 @@ class TeleopLoop:
             link=self.link_status(now),
             keyed=self.publisher.transport.keyed,
             robot=None if self.link is None else self.link.view(),
-            hold_reason=getattr(self.policy, "hold_reason", ""),
+            hold_reason=self.policy.hold_reason,
         )
 
     def policy_time(self, now: float) -> float:

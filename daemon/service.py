@@ -52,17 +52,13 @@ from gesture_teleop.protocol.authority import (
     load_key,
     resolve_key_file,
 )
-from gesture_teleop.protocol.messages import BaseVelocity, ProfileId
+from gesture_teleop.protocol.messages import BaseVelocity
 
 log = logging.getLogger("gesture_teleop.daemon")
 
 #: Test-only hook (documented in docs/SERVICE.md): stall the main loop after this many
 #: seconds, so a test can check that the systemd watchdog pings stop.
 STALL_ENV = "GESTURE_TELEOP_TEST_STALL_AFTER_S"
-
-
-def profile_id(policy: TeleopPolicy) -> ProfileId:
-    return ProfileId(getattr(policy, "profile_id", ProfileId.NONE))
 
 
 def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
@@ -373,7 +369,7 @@ def _run(
                 policy,
                 publisher,
                 settings,
-                profile=profile_id(policy),
+                profile=policy.profile_id,
                 profile_name=config.policy.profile,
                 status_interval_s=config.service.status_interval_s,
                 notifier=notifier,
@@ -392,7 +388,7 @@ def _run(
             emergency_stop(publisher, policy, config.loop.stop_repeats, notifier)
             raise
         if preview is not None:
-            preview.live_robot = lambda: (link.view(), getattr(loop.policy, "hold_reason", ""))
+            preview.live_robot = lambda: (link.view(), loop.policy.hold_reason)
         log.info(
             "running: source=%s profile=%s transport=%s rate=%.0f Hz model=%s",
             config.source.spec,
@@ -497,15 +493,10 @@ class Reloader:
         if pending:
             log.warning("SIGHUP: changes to [%s] take effect on restart", ", ".join(pending))
         if policy is not None:
-            loop.publisher.publish_commands(
-                loop.policy.stop(loop.policy_time(loop.clock())), wall_us()
-            )
-            loop.policy = policy
-            loop.profile = profile_id(policy)
-            loop.profile_name = new.policy.profile
+            loop.swap_policy(policy, new.policy.profile)
         timeout = effective_frame_timeout(new.loop.frame_timeout_s, self._source_fps)
-        loop.settings = dataclasses.replace(new.loop, frame_timeout_s=timeout)
-        loop.status_interval_s = new.service.status_interval_s
+        settings = dataclasses.replace(new.loop, frame_timeout_s=timeout)
+        loop.apply_settings(settings, new.service.status_interval_s)
         set_level(new.service.log_level)
         kept = {s: getattr(self.config, s) for s in self.RESTART_SECTIONS}
         self.config = dataclasses.replace(new, **kept)

@@ -9,6 +9,7 @@ import os
 import signal
 import threading
 import uuid
+from dataclasses import replace
 from collections import defaultdict
 from pathlib import Path
 
@@ -21,7 +22,13 @@ from gesture_teleop.daemon.policy import build_policy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.service import build_feed, effective_frame_timeout
 from gesture_teleop.daemon.signals import FatalSignal, SignalFlags
-from gesture_teleop.protocol.messages import BaseVelocity, DaemonState, Heartbeat
+from gesture_teleop.protocol.messages import (
+    BaseVelocity,
+    DaemonState,
+    Heartbeat,
+    ModeState,
+    ProfileId,
+)
 from gesture_teleop.protocol.transports import open_transport
 from gesture_teleop.tools.tracegen import HandSpec, Trace
 
@@ -75,9 +82,14 @@ class FeedThatFails:
         return getattr(self._feed, name)
 
 
-def make_loop(trace: Path, *, loop_source: bool = False, flags=None, fail_after=None):
+def make_loop(
+    trace: Path, *, loop_source: bool = False, flags=None, fail_after=None, fast: bool = False
+):
+    """The loop on a real trace feed; ``received()`` maps each message type to what came in,
+    and ``object`` to everything in the order it came."""
     config = DaemonConfig(
-        source=SourceConfig(spec=str(trace), loop=loop_source), loop=LoopConfig(stop_repeats=3)
+        source=SourceConfig(spec=str(trace), loop=loop_source),
+        loop=LoopConfig(stop_repeats=3, as_fast_as_possible=fast),
     )
     feed = build_feed(config)
     if fail_after is not None:
@@ -85,7 +97,7 @@ def make_loop(trace: Path, *, loop_source: bool = False, flags=None, fail_after=
     bus = uuid.uuid4().hex
     sender, receiver = open_transport("inproc", bus=bus), open_transport("inproc", bus=bus)
     got: dict[type, list] = defaultdict(list)
-    receiver.subscribe(lambda msg: got[type(msg)].append(msg))
+    receiver.subscribe(lambda msg: (got[type(msg)].append(msg), got[object].append(msg)))
     notes = Notes()
     loop = TeleopLoop(
         feed,
@@ -167,3 +179,56 @@ def test_the_frame_timeout_is_at_most_1s_whatever_the_source() -> None:
     assert effective_frame_timeout(0.25, 5.0) == 0.5  # 2.5 frame intervals
     assert effective_frame_timeout(0.25, 0.5) == 1.0  # a 0.5 fps source: capped
     assert effective_frame_timeout(1.0, 1e-3) == 1.0
+
+
+class ReloadAfter:
+    """Signal flags that ask for one reload once the loop has decided ``frames`` frames."""
+
+    stop_requested = False
+
+    def __init__(self, frames: int) -> None:
+        self.frames = frames
+        self.loop: TeleopLoop | None = None
+
+    def take_reload(self) -> bool:
+        if self.loop is None or self.loop.stats.frames < self.frames:
+            return False
+        self.loop = None
+        return True
+
+    def take_estop(self) -> tuple[bool, bool]:
+        return False, False
+
+
+def test_a_reload_swaps_the_policy_after_the_old_ones_stop_and_applies_settings(
+    drive_trace,
+) -> None:
+    """What SIGHUP's Reloader does, through the loop's own seams: the driving Husky policy
+    stops on the wire before the Stretch one takes over, and the new settings (five stop
+    repeats) are what the end of the run uses."""
+    flags = ReloadAfter(frames=40)
+    loop, received, notes = make_loop(drive_trace, flags=flags, fast=True)
+    flags.loop = loop
+
+    def reload(loop: TeleopLoop) -> None:
+        loop.swap_policy(build_policy("stretch"), "stretch")
+        loop.apply_settings(replace(loop.settings, stop_repeats=5), status_interval_s=0.5)
+
+    loop.on_reload = reload
+    assert loop.run() == 0
+    got = received()
+    assert max(b.v for b in got[BaseVelocity]) > 0.3, "the Husky must drive before the swap"
+    modes = [m.profile for m in got[ModeState]]
+    swap = modes.index(ProfileId.STRETCH)
+    assert set(modes[:swap]) == {ProfileId.HUSKY_VX300} and set(modes[swap:]) == {ProfileId.STRETCH}
+    everything = got[object]
+    first_stretch = next(
+        i for i, m in enumerate(everything) if getattr(m, "profile", None) == ProfileId.STRETCH
+    )
+    husky_stop = [m for m in everything[:first_stretch] if isinstance(m, BaseVelocity)][-1]
+    assert husky_stop.valid and husky_stop.v == 0.0 and husky_stop.omega == 0.0
+    assert loop.profile is ProfileId.STRETCH and loop.profile_name == "stretch"
+    assert got[Heartbeat][-1].profile == ProfileId.STRETCH
+    assert loop.status_interval_s == 0.5
+    assert [m.profile for m in got[ModeState][-5:]] == [ProfileId.STRETCH] * 5
+    assert loop.stats.commands_published >= 5
