@@ -19,30 +19,26 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from gesture_teleop.daemon.perception.types import Frame
+from gesture_teleop.daemon.perception.types import SourceItem
+
+if TYPE_CHECKING:  # the sources package imports OpenCV, only the opener needs it
+    from gesture_teleop.daemon.sources.base import FrameSource, SourceKind
 
 log = logging.getLogger(__name__)
 
 
-class FrameSource(Protocol):
-    is_finite: bool
-    fps: float
-
-    def read(self) -> Frame | None: ...
-
-    def close(self) -> None: ...
-
-
 class Feed(Protocol):
+    kind: SourceKind  # what the source yields: "frames" to track or "observations"
+    fps: float  # the source's nominal rate (0.0: not known before the first frame)
     exhausted: bool  # a finite source has ended
     camera_ok: bool
     dropped: int
     errors: int
     last_error: str
 
-    def wait(self, deadline: float) -> Frame | None:
+    def wait(self, deadline: float) -> SourceItem | None:
         """The newest unseen frame, waiting until ``deadline`` (monotonic s) at most."""
         ...
 
@@ -53,57 +49,21 @@ def wall_us() -> int:
     return time.time_ns() // 1000
 
 
-class LoopingSource:
-    """Replays a finite source forever: reopens it at the end and keeps ``t`` increasing."""
-
-    is_finite = True
-
-    def __init__(self, open_source: Callable[[], FrameSource]) -> None:
-        self._open = open_source
-        self._source = open_source()
-        self.fps = self._source.fps
-        self.kind = getattr(self._source, "kind", "frames")
-        self._offset = 0.0
-        self._last_t = 0.0
-        self._index = 0
-        self.rounds = 1
-
-    def read(self) -> Frame | None:
-        frame = self._source.read()
-        if frame is None:
-            self._source.close()
-            self._source = self._open()
-            self.rounds += 1
-            self._offset = self._last_t + 1.0 / (self.fps or 30.0)
-            frame = self._source.read()
-            if frame is None:
-                return None
-            self._offset -= frame.t
-        frame.t += self._offset
-        self._last_t = frame.t
-        frame.index = self._index
-        self._index += 1
-        return frame
-
-    def close(self) -> None:
-        self._source.close()
-
-
 class FastFeed:
     """Every frame of a finite source, no pacing."""
 
     def __init__(self, source: FrameSource, retryable: tuple[type[BaseException], ...]) -> None:
         self._source = source
         self._retryable = retryable
-        self.kind = getattr(source, "kind", "frames")
-        self.fps = getattr(source, "fps", 0.0)
+        self.kind: SourceKind = source.kind
+        self.fps: float = source.fps
         self.exhausted = False
         self.camera_ok = True
         self.dropped = 0
         self.errors = 0
         self.last_error = ""
 
-    def _read(self) -> Frame | None:
+    def _read(self) -> SourceItem | None:
         while True:
             try:
                 frame = self._source.read()
@@ -116,7 +76,7 @@ class FastFeed:
                 self.exhausted = True
             return frame
 
-    def wait(self, deadline: float) -> Frame | None:
+    def wait(self, deadline: float) -> SourceItem | None:
         if self.exhausted:
             return None
         frame = self._read()
@@ -147,19 +107,19 @@ class PacedFeed(FastFeed):
         super().__init__(source, retryable)
         self._clock = clock
         self._speed = speed
-        self._next: Frame | None = None
-        self._ahead: Frame | None = None  # read while checking whether _next is stale
+        self._next: SourceItem | None = None
+        self._ahead: SourceItem | None = None  # read while checking whether _next is stale
         self._origin: tuple[float, float] | None = None  # (wall, source t) of the first frame
         self._interval: float | None = None  # wall s between the last two frames read
         self._last_t: float | None = None
 
-    def _due(self, frame: Frame) -> float:
+    def _due(self, frame: SourceItem) -> float:
         if self._origin is None:
             self._origin = (self._clock(), frame.t)
         wall0, t0 = self._origin
         return wall0 + (frame.t - t0) / self._speed
 
-    def _take(self) -> Frame | None:
+    def _take(self) -> SourceItem | None:
         frame = self._read()
         if frame is not None:
             if self._last_t is not None:
@@ -167,10 +127,10 @@ class PacedFeed(FastFeed):
             self._last_t = frame.t
         return frame
 
-    def _probably_stale(self, frame: Frame) -> bool:
+    def _probably_stale(self, frame: SourceItem) -> bool:
         return self._interval is not None and self._due(frame) + self._interval <= self._clock()
 
-    def wait(self, deadline: float) -> Frame | None:
+    def wait(self, deadline: float) -> SourceItem | None:
         if self._next is None:
             self._next, self._ahead = self._ahead, None
         if self._next is None and not self.exhausted:
@@ -211,13 +171,13 @@ class GrabbedPacedFeed(PacedFeed):
     def __init__(self, source: FrameSource, retryable, speed: float = 1.0) -> None:
         super().__init__(source, retryable, speed=speed)
         self._cond = threading.Condition()
-        self._slot: Frame | None = None
+        self._slot: SourceItem | None = None
         self._ended = False
         self._closing = threading.Event()
         # started by the first wait(): the source's clock starts when the loop does
         self._thread = threading.Thread(target=self._grab, name="paced-grabber", daemon=True)
 
-    def _read(self) -> Frame | None:
+    def _read(self) -> SourceItem | None:
         """As FastFeed's, but the end is reported by ``wait`` once the last frame is out."""
         while True:
             try:
@@ -245,7 +205,7 @@ class GrabbedPacedFeed(PacedFeed):
                 self._slot = frame
                 self._cond.notify_all()
 
-    def wait(self, deadline: float) -> Frame | None:
+    def wait(self, deadline: float) -> SourceItem | None:
         if not self._thread.ident and not self._closing.is_set():
             # the first frame as PacedFeed gives it: read now, due now (the source's clock
             # starts here); the grabber takes over from the second
@@ -286,9 +246,9 @@ class LiveFeed:
         self._open = open_source
         self._reconnect_max_s = reconnect_max_s
         self._cond = threading.Condition()
-        self._newest: Frame | None = None
+        self._newest: SourceItem | None = None
         self._closing = threading.Event()
-        self.kind = "frames"
+        self.kind: SourceKind = "frames"
         self.fps = 0.0
         self.exhausted = False
         self.camera_ok = False
@@ -303,7 +263,7 @@ class LiveFeed:
         self._thread.start()
         return self
 
-    def wait(self, deadline: float) -> Frame | None:
+    def wait(self, deadline: float) -> SourceItem | None:
         with self._cond:
             while self._newest is None:
                 remaining = deadline - time.monotonic()

@@ -52,7 +52,7 @@ from typing import Any, Protocol
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.config import LoopConfig
 from gesture_teleop.daemon.feeds import Feed, wall_us
-from gesture_teleop.daemon.perception.types import Frame, Perceived
+from gesture_teleop.daemon.perception.types import Perceived, SourceItem
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.robotlink import STATUS_TEXT, LinkView, RobotLink
@@ -80,11 +80,13 @@ ROBOT_WAIT_S = 0.5  # at start, how long the loop waits to hear the robot and ta
 
 
 class Perceive(Protocol):
-    def __call__(self, frame: Frame) -> Perceived: ...
+    def __call__(self, frame: SourceItem) -> Perceived: ...
 
 
 class PreviewSink(Protocol):
-    def offer(self, frame: Frame, perceived: Perceived, commands: Commands, status: Any) -> None:
+    def offer(
+        self, frame: SourceItem, perceived: Perceived, commands: Commands, status: Any
+    ) -> None:
         """Hand over references; the preview draws in its own thread, only when watched."""
 
 
@@ -283,7 +285,7 @@ class TeleopLoop:
 
     # -- one frame ------------------------------------------------------------------------
 
-    def process(self, frame: Frame) -> Commands | None:
+    def process(self, frame: SourceItem) -> Commands | None:
         """Perception and policy for one frame; None when a stage failed (counted)."""
         begin = time.perf_counter()
         try:
@@ -292,12 +294,12 @@ class TeleopLoop:
             return self._failed(frame, exc)
         return self._decide(frame, perceived, begin)
 
-    def _failed(self, frame: Frame, error: BaseException) -> None:
+    def _failed(self, frame: SourceItem, error: BaseException) -> None:
         self.errors += 1
         log.error("frame %d failed; it is skipped", frame.index, exc_info=error)
         return None
 
-    def _decide(self, frame: Frame, perceived: Perceived, begin: float) -> Commands | None:
+    def _decide(self, frame: SourceItem, perceived: Perceived, begin: float) -> Commands | None:
         """The policy step for a perceived frame, and the per-frame statistics."""
         t_policy = time.perf_counter()
         try:
@@ -321,7 +323,7 @@ class TeleopLoop:
                     sink.offer(frame, perceived, commands, status)
         return commands
 
-    def _next_commands(self, deadline: float) -> tuple[Frame | None, Commands | None, bool]:
+    def _next_commands(self, deadline: float) -> tuple[SourceItem | None, Commands | None, bool]:
         """Wait until `deadline` for a frame and decide on it: (frame, commands, ended).
 
         Synchronously, or with a PerceptionWorker: a new frame is taken from the feed only
@@ -348,7 +350,7 @@ class TeleopLoop:
             return None, None, False
         return self._finish(done)
 
-    def _recent(self, frame: Frame) -> bool:
+    def _recent(self, frame: SourceItem) -> bool:
         """Commands from a frame captured longer than frame_timeout_s ago (a tracker that
         slow) are not published: the loop keeps sending the stop instead. An
         as-fast-as-possible replay has no real time, so every frame counts."""
@@ -359,7 +361,7 @@ class TeleopLoop:
         log.warning("frame %d is %.0f ms old when decided: stop instead", frame.index, 1e3 * age_s)
         return False
 
-    def _finish(self, done: Done) -> tuple[Frame, Commands | None, bool]:
+    def _finish(self, done: Done) -> tuple[SourceItem, Commands | None, bool]:
         if done.error is not None:
             return done.frame, self._failed(done.frame, done.error), False
         return done.frame, self._decide(done.frame, done.result, self._submitted_at), False

@@ -19,7 +19,7 @@ import socket
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, report
 from gesture_teleop.common.notify import Notifier
@@ -36,7 +36,6 @@ from gesture_teleop.daemon.feeds import (
     Feed,
     GrabbedPacedFeed,
     LiveFeed,
-    LoopingSource,
     PacedFeed,
     wall_us,
 )
@@ -53,6 +52,9 @@ from gesture_teleop.protocol.authority import (
     resolve_key_file,
 )
 from gesture_teleop.protocol.messages import BaseVelocity
+
+if TYPE_CHECKING:  # the sources package (OpenCV) is imported when the source is opened
+    from gesture_teleop.daemon.sources import FrameSource
 
 log = logging.getLogger("gesture_teleop.daemon")
 
@@ -96,13 +98,13 @@ def is_camera_spec(spec: str) -> bool:
     return source_is_camera(spec)
 
 
-def source_opener(config: DaemonConfig) -> Callable[[], Any]:
+def source_opener(config: DaemonConfig) -> Callable[[], FrameSource]:
     from gesture_teleop.daemon.sources import open_source
 
     src = config.source
     options = {"width": src.width, "height": src.height, "fps": src.fps}
 
-    def open_it():
+    def open_it() -> FrameSource:
         return (
             open_source(src.spec, **options) if is_camera_spec(src.spec) else open_source(src.spec)
         )
@@ -119,7 +121,7 @@ def build_feed(config: DaemonConfig) -> Feed:
     if is_camera_spec(config.source.spec):
         return LiveFeed(opener, reconnect_max_s=config.source.reconnect_max_s).start()
     try:
-        source = LoopingSource(opener) if config.source.loop else opener()
+        source = sources.LoopingSource(opener) if config.source.loop else opener()
     except (OSError, ValueError, sources.SourceConfigError) as exc:
         raise ConfigError("source.spec", str(exc)) from None
     except sources.SourceError as exc:
@@ -128,7 +130,7 @@ def build_feed(config: DaemonConfig) -> Feed:
     if config.loop.as_fast_as_possible:
         return FastFeed(source, retryable)
     speed = config.source.replay_speed
-    if getattr(source, "kind", "frames") == "frames":  # images to decode: as a camera does
+    if source.kind == "frames":  # images to decode: as a camera does
         return GrabbedPacedFeed(source, retryable, speed=speed)
     return PacedFeed(source, retryable, speed=speed)  # a trace: nothing to decode
 
@@ -252,7 +254,7 @@ def build_perception_checked(
         return build_perception(
             config,
             needs_pose=policy.needs_pose,
-            needs_trackers=getattr(feed, "kind", "frames") == "frames",
+            needs_trackers=feed.kind == "frames",
             frame_budget_s=frame_budget_s,
         )
     except ModelError as exc:
@@ -320,7 +322,7 @@ def _run(
     notifier = Notifier(environ)
     closers: list[Callable[[], None]] = [feed.close]
     try:
-        fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
+        fps = (feed.fps or config.source.fps) * config.source.replay_speed
         perceive = build_perception_checked(config, policy, feed, frame_budget_s=1.0 / fps)
         closers.append(perceive.close)
         frame_timeout = effective_frame_timeout(config.loop.frame_timeout_s, fps)

@@ -18,14 +18,14 @@ import threading
 from dataclasses import dataclass
 from typing import Any
 
-from gesture_teleop.daemon.perception.types import Frame
+from gesture_teleop.daemon.perception.types import SourceItem
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(slots=True)
 class Done:
-    frame: Frame
+    frame: SourceItem
     result: Any = None  # what perceive returned
     error: BaseException | None = None
 
@@ -34,7 +34,7 @@ class PerceptionWorker:
     def __init__(self, perceive, name: str = "perception") -> None:
         self._perceive = perceive
         self._cond = threading.Condition()
-        self._frame: Frame | None = None
+        self._frame: SourceItem | None = None
         self._done: Done | None = None
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -45,7 +45,7 @@ class PerceptionWorker:
         with self._cond:
             return self._frame is not None
 
-    def submit(self, frame: Frame) -> bool:
+    def submit(self, frame: SourceItem) -> bool:
         """Start perceiving `frame`; False (nothing happens) while another is in flight."""
         with self._cond:
             if self._frame is not None or self._closed:

@@ -82,6 +82,11 @@ class Observation:
         return None
 
 
+#: What a source yields per read: an image to track, or (a landmark trace) an Observation
+#: that is tracked already. Both carry ``t``, ``stamp_us`` and ``index``.
+SourceItem = Frame | Observation
+
+
 @dataclass(slots=True)
 class Perceived:
     """What the perception stage gives the loop for one frame: the Observation for the

@@ -17,7 +17,8 @@ any other file                             :class:`VideoFileSource` (width, heig
 Cameras (devices and URLs) are live (``is_finite`` False, ``is_camera_spec`` True): the
 daemon reads them through its reconnecting LiveFeed. Image sources yield :class:`Frame`; a
 trace yields :class:`TraceRecord` (an Observation); see :mod:`.base` for the errors and how
-the loop tells the two apart.
+the loop tells the two apart. :class:`LoopingSource` replays any finite one forever
+(``--loop-source``).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from gesture_teleop.daemon.sources.base import (
 )
 from gesture_teleop.daemon.sources.camera import CameraSource, parse_camera_spec
 from gesture_teleop.daemon.sources.files import IMAGE_SUFFIXES, ImageFilesSource, VideoFileSource
+from gesture_teleop.daemon.sources.looping import LoopingSource
 from gesture_teleop.daemon.sources.network import (
     NetworkCameraSource,
     is_network_camera_spec,
@@ -52,6 +54,7 @@ __all__ = [
     "CorruptFrame",
     "FrameSource",
     "ImageFilesSource",
+    "LoopingSource",
     "NetworkCameraSource",
     "SourceConfigError",
     "SourceError",

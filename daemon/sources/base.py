@@ -11,7 +11,11 @@ A source yields one item per ``read()``:
 ``read()`` returns None at the end of a finite source. The loop tells the two kinds apart
 with ``isinstance(item, Frame)`` (run the trackers) versus ``isinstance(item, Observation)``
 (already tracked: skip to filtering/classification); ``source.kind`` says the same up
-front ("frames" or "observations").
+front ("frames" or "observations"), and ``fps`` is the nominal rate.
+
+:class:`FrameSource` is the one type of every source (cameras, videos, image folders,
+traces, the :class:`~.looping.LoopingSource` that replays one forever); the feeds
+(daemon/feeds.py) read it and the loop sees what it yields as ``SourceItem``.
 
 Errors: every failure is a :class:`SourceError`. ``retryable`` says whether reading again
 (or reopening the source) may succeed: :class:`CameraUnavailable` (no device, unplugged,
@@ -23,9 +27,10 @@ malformed trace line at open) is not.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, Literal
+from collections.abc import Iterator
+from typing import ClassVar, Literal, Self
 
-from gesture_teleop.daemon.perception.types import Frame, Observation
+from gesture_teleop.daemon.perception.types import SourceItem
 
 SourceKind = Literal["frames", "observations"]
 
@@ -49,24 +54,24 @@ class SourceConfigError(SourceError, ValueError):
 
 
 class FrameSource(ABC):
-    kind: ClassVar[SourceKind] = "frames"
+    kind: SourceKind = "frames"  # "observations": a trace, nothing to track
     is_finite: bool = True
     fps: float = 30.0  # nominal rate: device rate for a camera, file rate for a video
 
     @abstractmethod
-    def read(self) -> Frame | Observation | None:
+    def read(self) -> SourceItem | None:
         """The next item, or None at the end of a finite source. Raises SourceError."""
 
     @abstractmethod
     def close(self) -> None:
         """Release the device or file. Idempotent."""
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[SourceItem]:
         while (item := self.read()) is not None:
             yield item

@@ -9,8 +9,8 @@ import os
 import signal
 import threading
 import uuid
-from dataclasses import replace
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -207,7 +207,7 @@ def test_a_reload_swaps_the_policy_after_the_old_ones_stop_and_applies_settings(
     stops on the wire before the Stretch one takes over, and the new settings (five stop
     repeats) are what the end of the run uses."""
     flags = ReloadAfter(frames=40)
-    loop, received, notes = make_loop(drive_trace, flags=flags, fast=True)
+    loop, received, _ = make_loop(drive_trace, flags=flags, fast=True)
     flags.loop = loop
 
     def reload(loop: TeleopLoop) -> None:

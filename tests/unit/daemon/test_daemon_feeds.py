@@ -6,9 +6,9 @@ import itertools
 import time
 from pathlib import Path
 
-from gesture_teleop.daemon.feeds import FastFeed, LiveFeed, LoopingSource, PacedFeed
+from gesture_teleop.daemon.feeds import FastFeed, LiveFeed, PacedFeed
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.daemon.sources import CorruptFrame, open_source
+from gesture_teleop.daemon.sources import CorruptFrame, FrameSource, LoopingSource, open_source
 from gesture_teleop.tools.tracegen import HandSpec, Trace
 
 
@@ -44,11 +44,12 @@ def test_paced_feed_releases_frames_at_the_source_rate(tmp_path: Path) -> None:
     assert 0.45 <= got[-1][0] <= 0.55
 
 
-class CountingSource:
+class CountingSource(FrameSource):
     """A real trace source that counts its reads."""
 
     def __init__(self, path: Path) -> None:
         self.source = open_source(str(path))
+        self.kind, self.fps = self.source.kind, self.source.fps
         self.reads = 0
 
     def read(self):
@@ -84,7 +85,11 @@ def test_paced_feed_skips_frames_that_went_stale(tmp_path: Path) -> None:
 
 def test_looping_source_keeps_time_increasing(tmp_path: Path) -> None:
     path = trace_file(tmp_path, 0.2)
-    feed = FastFeed(LoopingSource(lambda: open_source(str(path))), (CorruptFrame,))
+    looping = LoopingSource(lambda: open_source(str(path)))
+    assert isinstance(looping, FrameSource)  # the one source type, a trace's kind and rate
+    assert (looping.kind, looping.fps) == ("observations", open_source(str(path)).fps)
+    feed = FastFeed(looping, (CorruptFrame,))
+    assert (feed.kind, feed.fps) == (looping.kind, looping.fps)  # what the service asks
     times = [feed.wait(0.0).t for _ in range(20)]  # 6 frames per round
     assert all(b > a for a, b in itertools.pairwise(times))
     assert not feed.exhausted
