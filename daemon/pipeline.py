@@ -20,7 +20,7 @@ from gesture_teleop.daemon.config import DaemonConfig
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
 from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
-from gesture_teleop.daemon.perception.types import Frame, Observation, Perceived
+from gesture_teleop.daemon.perception.types import Frame, HandTracker, Observation, Perceived
 
 if TYPE_CHECKING:
     from gesture_teleop.daemon.perception.models import ModelPaths, Variant
@@ -32,7 +32,7 @@ class Perception:
         classifier: Any,
         debouncers: HandDebouncers,
         filters: HandFilterBank,
-        hands: Any | None = None,
+        hands: HandTracker | None = None,
         pose: Any | None = None,
         frame: OperatorFrame | None = None,
     ) -> None:
@@ -47,7 +47,7 @@ class Perception:
     def model_variant(self) -> str:
         """The hand model in use: full | lite | custom (--hand-model) | auto (still probing
         with --model-variant auto); empty without a hand tracker (a trace)."""
-        return getattr(self.hands, "model_variant", "")
+        return "" if self.hands is None else self.hands.model_variant
 
     def track(self, item: Frame | Observation) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
@@ -121,14 +121,16 @@ def build_perception(
     """Load the classifier and, for image sources, the MediaPipe models (fetched if missing).
     ``frame_budget_s`` (1 / the camera's fps) is what --model-variant auto fits a model to."""
     p = config.perception
-    hands = pose = None
+    hands: HandTracker | None = None
+    pose = None
     if needs_trackers:
+        from gesture_teleop.daemon.perception import hands as mediapipe_hands
         from gesture_teleop.daemon.perception.auto_variant import AutoVariantHands
-        from gesture_teleop.daemon.perception.hands import HandTracker
         from gesture_teleop.daemon.perception.parallel_hands import (
             ParallelHandTracker,
             ParallelTrackingConfig,
             SerialHandTracker,
+            SlotHandTracker,
         )
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
@@ -143,9 +145,9 @@ def build_perception(
             "mirror": p.mirror,
         }
 
-        def hand_tracker(model: Path):
+        def hand_tracker(model: Path) -> mediapipe_hands.HandTracker | SlotHandTracker:
             if p.num_hands == 1:  # MediaPipe's own: it searches only while it tracks nothing
-                return HandTracker(model, **options)
+                return mediapipe_hands.HandTracker(model, **options)
             tracker = ParallelHandTracker if p.hand_tracker == "parallel" else SerialHandTracker
             search = ParallelTrackingConfig(search_every=p.palm_search_every)
             return tracker(model, config=search, **options)
@@ -157,8 +159,9 @@ def build_perception(
                 lambda v: hand_tracker(model[v]), frame_budget_s=frame_budget_s
             )
         else:
-            hands = hand_tracker(paths.hand)
-            hands.model_variant = "custom" if p.hand_model else p.model_variant
+            tracker = hand_tracker(paths.hand)
+            tracker.model_variant = "custom" if p.hand_model else p.model_variant
+            hands = tracker
         if needs_pose:
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))

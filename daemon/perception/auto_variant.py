@@ -24,7 +24,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from gesture_teleop.daemon.perception.types import HandObservation
+from gesture_teleop.daemon.perception.types import HandObservation, HandTracker
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +44,7 @@ class AutoVariantHands:
 
     def __init__(
         self,
-        build: Callable[[str], Any],
+        build: Callable[[str], HandTracker],
         *,
         frame_budget_s: float,
         probe_frames: int = PROBE_FRAMES,
@@ -61,7 +61,7 @@ class AutoVariantHands:
         self.probe_frames = probe_frames
         self.margin = margin
         self._clock = clock
-        self._trackers: dict[str, Any] = {}
+        self._trackers: dict[str, HandTracker] = {}
         try:
             for variant in ("full", "lite"):
                 self._trackers[variant] = build(variant)
@@ -79,7 +79,7 @@ class AutoVariantHands:
         return self.chosen or "auto"
 
     @property
-    def tracker(self):
+    def tracker(self) -> HandTracker:
         """The tracker in use: the chosen one (the full one while probing)."""
         return self._trackers[self.chosen or "full"]
 
@@ -127,9 +127,7 @@ class AutoVariantHands:
 
     def reset(self) -> None:
         for tracker in self._trackers.values():
-            reset = getattr(tracker, "reset", None)
-            if reset is not None:
-                reset()
+            tracker.reset()
 
     def close(self) -> None:
         for tracker in self._trackers.values():

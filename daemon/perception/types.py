@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Literal
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -95,3 +95,25 @@ class Perceived:
     observation: Observation
     track_ms: float
     classify_ms: float
+
+
+@runtime_checkable
+class HandTracker(Protocol):
+    """What the perception stage needs of a hand tracker. MediaPipe's own
+    (perception/hands.py), the one-landmarker-per-hand ones (perception/parallel_hands.py)
+    and ``--model-variant auto`` (perception/auto_variant.py) are all one."""
+
+    @property
+    def model_variant(self) -> str:
+        """full | lite | custom (a --hand-model) | auto (still probing)."""
+        ...
+
+    def detect(self, image_bgr: np.ndarray, t_ms: int = 0) -> list[HandObservation]:
+        """The operator's hands in one BGR image captured at ``t_ms``."""
+        ...
+
+    def reset(self) -> None:
+        """Forget tracks and handedness continuity (e.g. after a source restart)."""
+        ...
+
+    def close(self) -> None: ...

@@ -15,6 +15,7 @@ from gesture_teleop.daemon.perception.parallel_hands import (
     SerialHandTracker,
     square_around,
 )
+from gesture_teleop.daemon.perception.types import HandTracker as TrackerProtocol
 
 FINGER_VIDEO = "videos/dex_retargeting/human_hand_video.mp4"
 ANDROID_VIDEO = "videos/mediapipe_samples/hand_landmarker_android_test_video.mp4"
@@ -60,8 +61,10 @@ def _compare(single: list[list], parallel: list[list], width: int, height: int):
 def test_two_hands_match_mediapipes_own_tracker(model_paths, shared_data: Path) -> None:
     frames = [_two_hand(f) for f in _frames(shared_data / FINGER_VIDEO, 60)]
     with HandTracker(model_paths.hand) as tracker:
+        assert isinstance(tracker, TrackerProtocol)  # drop-in: one Protocol for both
         single = _run(tracker, frames)
     with ParallelHandTracker(model_paths.hand) as tracker:
+        assert isinstance(tracker, TrackerProtocol)
         parallel = _run(tracker, frames)
         search_runs = tracker.search_runs
     assert all(len(hands) == 2 for hands in single)
@@ -174,5 +177,8 @@ def test_the_daemon_builds_the_configured_tracker(model_paths, setting: str, exp
     perception = build_perception(config, needs_pose=False, needs_trackers=True)
     try:
         assert type(perception.hands) is expected
+        # the perception stage takes any of them through one Protocol
+        assert isinstance(perception.hands, TrackerProtocol)
+        assert perception.model_variant == "full"
     finally:
         perception.close()
