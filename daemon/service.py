@@ -274,14 +274,13 @@ def open_preview(config: DaemonConfig, policy: TeleopPolicy) -> Any:
     """The preview server, bound before the transport opens: a bad address or a port in
     use is a ConfigError (exit 2, nothing sent)."""
     from gesture_teleop.daemon.pipeline import operator_frame
-    from gesture_teleop.daemon.preview.overlay import menu_buttons
     from gesture_teleop.daemon.preview.server import PreviewServer
 
     try:
         return PreviewServer(
             config.preview,
             profile_name=config.policy.profile,
-            buttons=menu_buttons(policy),
+            buttons=policy.menu_buttons,
             flip_image=operator_frame(config).flip_x,
         )
     except OSError as exc:

@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 from gesture_teleop.daemon.perception.types import Observation
+from gesture_teleop.daemon.policy.menu import MenuButton
 from gesture_teleop.protocol.messages import (
     ArmTarget,
     BaseVelocity,
@@ -48,6 +49,12 @@ class TeleopPolicy(ABC):
     def hold_reason(self) -> str:
         """Why target modes hold (for the operator), "" when they may engage."""
         return ""
+
+    @property
+    def menu_buttons(self) -> tuple[MenuButton, ...]:
+        """The hover menu's layout, in the order ``ModeState.hover_button`` counts (empty:
+        the profile has no menu). The preview draws it."""
+        return ()
 
     @abstractmethod
     def step(self, obs: Observation) -> Commands:

@@ -12,6 +12,20 @@ from dataclasses import dataclass
 Rect = tuple[float, float, float, float]  # x0, y0, x1, y1 in normalized image coordinates
 
 
+@dataclass(frozen=True, slots=True)
+class MenuButton:
+    """A hover-menu button as the preview draws it, in normalized image coordinates (the
+    operator's frame): a policy with a menu says where its buttons are
+    (``TeleopPolicy.menu_buttons``)."""
+
+    label: str
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    subsystem: int = 0  # Subsystem bit it selects (0: an action such as "continue")
+
+
 @dataclass
 class MenuEvent:
     fired: int = -1  # index of the button that fired this frame, -1 none

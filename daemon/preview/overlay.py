@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from gesture_teleop.daemon.perception.types import Observation
 from gesture_teleop.daemon.policy.base import Commands
+from gesture_teleop.daemon.policy.menu import MenuButton
 from gesture_teleop.protocol.messages import HAND_CHANNELS, ArmMode
 
 # MediaPipe hand topology (21 landmarks).
@@ -39,34 +40,6 @@ WHITE, GREEN, RED, GREY = (255, 255, 255), (60, 220, 60), (60, 60, 255), (90, 90
 YELLOW = (60, 220, 240)
 GREY_TEXT = (200, 200, 200)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
-
-
-@dataclass(frozen=True, slots=True)
-class MenuButton:
-    """A hover-menu button in normalized image coordinates."""
-
-    label: str
-    x0: float
-    y0: float
-    x1: float
-    y1: float
-    subsystem: int = 0  # Subsystem bit it selects (0: an action such as "continue")
-
-
-def menu_buttons(policy: Any) -> tuple[MenuButton, ...]:
-    """The hover-menu layout of a policy that has one (stretch: ``policy.menu.buttons``,
-    rectangles from the profile config, in ``BUTTONS`` order)."""
-    menu = getattr(policy, "menu", None)
-    rects = getattr(menu, "buttons", None)
-    if not rects:
-        return ()
-    from gesture_teleop.daemon.policy.profiles.stretch import BUTTON_SUBSYSTEM, BUTTONS
-
-    subsystems = [int(s) for s in BUTTON_SUBSYSTEM] + [0] * len(BUTTONS)
-    return tuple(
-        MenuButton(label, *rect, subsystem=subsystems[i])
-        for i, (label, rect) in enumerate(zip(BUTTONS, rects, strict=False))
-    )
 
 
 def blank_canvas(size: tuple[int, int]) -> np.ndarray:

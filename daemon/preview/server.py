@@ -37,8 +37,8 @@ from typing import Any
 
 import cv2
 from gesture_teleop.daemon.config import PreviewConfig
+from gesture_teleop.daemon.policy.menu import MenuButton
 from gesture_teleop.daemon.preview.overlay import (
-    MenuButton,
     command_lines,
     draw_guide,
     draw_hands,

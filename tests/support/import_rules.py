@@ -14,6 +14,8 @@ a site or cloud host); training code
    The one exception: a module under `gesture_teleop.daemon.commands` may import
    `gesture_teleop.training` *inside a function* (a subcommand such as `train` or `enrol`
    loads it only when it runs); never at module level, so `gesture-daemon run` never loads it.
+5. The daemon's preview never imports a profile (`gesture_teleop.daemon.policy.profiles`):
+   it draws what the policy it is given says (``TeleopPolicy.menu_buttons``).
 
 Every form counts: `import x`, `from x import y`, relative imports, imports inside functions
 or under `if TYPE_CHECKING:`, and a string constant that names a project module (the
@@ -40,6 +42,7 @@ RUNTIME = (
 TRAINING = "gesture_teleop.training"
 TOOLS = "gesture_teleop.tools"
 LAZY_TRAINING_OK = "gesture_teleop.daemon.commands"
+PREVIEW, PROFILES = "gesture_teleop.daemon.preview", "gesture_teleop.daemon.policy.profiles"
 ALL_PACKAGES = (*RUNTIME, TRAINING, TOOLS)
 
 _MODULE_PATH = re.compile(r"gesture_teleop(?:\.\w+)+")
@@ -169,6 +172,8 @@ def violations(refs: list[Reference]) -> list[str]:
             out.append(f"rule 4, runtime never imports dev tools: {ref}")
         if within(dst, TRAINING) and not (within(src, LAZY_TRAINING_OK) and ref.in_function):
             out.append(f"rule 4, runtime never imports training: {ref}")
+        if within(src, PREVIEW) and within(dst, PROFILES):
+            out.append(f"rule 5, the preview never imports a profile: {ref}")
         if within(dst, ".".join(src.split(".")[:2])):
             continue  # inside its own top-level package
         if within(src, "gesture_teleop.protocol") and not within(dst, "gesture_teleop.common"):

@@ -64,6 +64,11 @@ FAKE = {
     "daemon/commands/__init__.py": "",
     "daemon/commands/train.py": "def run():\n    from gesture_teleop.training import train\n",
     "daemon/commands/enrol.py": "import gesture_teleop.training.enrol\n",
+    "daemon/policy/__init__.py": "",
+    "daemon/policy/profiles/__init__.py": "",
+    "daemon/policy/profiles/stretch.py": "BUTTONS = ()\n",
+    "daemon/preview/__init__.py": "",
+    "daemon/preview/overlay.py": "def f():\n    from ..policy.profiles.stretch import BUTTONS\n",
     "sim_endpoint/__init__.py": "",
     "sim_endpoint/cli.py": "def main():\n    from ..daemon import systemd\n",
     "sim_endpoint/robots.py": "R = 1\n",
@@ -95,6 +100,10 @@ def test_the_scan_catches_each_rule(tmp_path: Path) -> None:
         (
             "rule 4, runtime never imports training",
             f"{g}.daemon.commands.enrol:1 imports {g}.training.enrol",
+        ),
+        (
+            "rule 5, the preview never imports a profile",
+            f"{g}.daemon.preview.overlay:2 imports {g}.daemon.policy.profiles.stretch",
         ),
     ]
     for rule, ref in expected:

@@ -22,7 +22,7 @@ from gesture_teleop.daemon.policy.drive import BaseDriveConfig
 from gesture_teleop.daemon.policy.engine import ProfilePolicy, SafetyConfig
 from gesture_teleop.daemon.policy.geometry import angle_at, aspect_scaled, hand_size
 from gesture_teleop.daemon.policy.limits import clamp, slew
-from gesture_teleop.daemon.policy.menu import HoverMenu, Rect
+from gesture_teleop.daemon.policy.menu import HoverMenu, MenuButton, Rect
 from gesture_teleop.daemon.policy.twopalms import TwoPalmsConfig, TwoPalmsDetector
 from gesture_teleop.protocol.messages import (
     ARM_JOINT_ORDER,
@@ -210,6 +210,17 @@ class StretchPolicy(ProfilePolicy):
         self.guard = JumpGuard(config.safety.jump_threshold, config.safety.jump_max_rejections)
         self.pose_guard = JumpGuard(config.safety.jump_threshold, config.safety.jump_max_rejections)
         super().__init__(config.safety)
+
+    @property
+    def menu_buttons(self) -> tuple[MenuButton, ...]:
+        """The buttons the menu hit-tests, named and with the Subsystem each selects."""
+        subsystems = [int(s) for s in BUTTON_SUBSYSTEM] + [0] * (
+            len(BUTTONS) - len(BUTTON_SUBSYSTEM)
+        )
+        return tuple(
+            MenuButton(label, *rect, subsystem=subsystem)
+            for label, rect, subsystem in zip(BUTTONS, self.menu.buttons, subsystems, strict=True)
+        )
 
     def _idle_mode(self) -> TeleopMode:
         return TeleopMode.MENU

@@ -276,6 +276,14 @@ def test_default_layout_is_the_shared_contract():
         (0.74, 0.82, 0.98, 0.98),
     )
     assert policy.needs_pose
+    # what the preview draws: the same rectangles, named, with the Subsystem each selects
+    buttons = policy.menu_buttons
+    assert [b.label for b in buttons] == ["base", "lift", "arm", "gripper", "continue"]
+    assert [(b.x0, b.y0, b.x1, b.y1) for b in buttons] == list(policy.menu.buttons)
+    assert [b.subsystem for b in buttons] == [
+        Subsystem.BASE, Subsystem.LIFT, Subsystem.ARM, Subsystem.GRIPPER, 0,
+    ]  # fmt: skip
+    assert fresh("husky_vx300").menu_buttons == ()  # no menu: nothing drawn
 
 
 def test_pointer_jump_holds_the_base_output():
