@@ -223,7 +223,6 @@ class TeleopLoop:
         preview: PreviewSink | None = None,
         recorder: PreviewSink | None = None,
         on_reload: Callable[[TeleopLoop], None] | None = None,
-        stall_after_s: float | None = None,
         ready_timeout_s: float = 5.0,
         threaded_perception: bool = False,
         link: RobotLink | None = None,
@@ -242,7 +241,6 @@ class TeleopLoop:
         self.preview = preview
         self.recorder = recorder  # the MCAP session log (daemon/mcap_sink.py), same hand-over
         self.on_reload = on_reload
-        self.stall_after_s = stall_after_s
         self.ready_timeout_s = ready_timeout_s
         self.clock = clock
         # None: no robot link (tests and tools that look at the daemon's own output); the
@@ -531,7 +529,6 @@ class TeleopLoop:
         # from a repeat): with frames faster than the rate the rate stays fixed, and with
         # frames slower than the rate (a slow tracker) they never wait behind a repeat.
         last_fresh = -math.inf
-        stall_at = None if self.stall_after_s is None else now + self.stall_after_s
         self._take_the_lease()
         while not self.flags.stop_requested:
             if self.link is not None:
@@ -553,8 +550,6 @@ class TeleopLoop:
             if pending and not fast:  # held by the early rule: wake when it may go out
                 deadline = max(now, min(deadline, last_fresh + EARLY_FRACTION * period))
             frame, commands, ended = self._next_commands(deadline)
-            if stall_at is not None and self.clock() >= stall_at:
-                self._stall()
             if ended:
                 break
             if frame is not None and commands is not None and self._recent(frame):
@@ -613,11 +608,6 @@ class TeleopLoop:
                 next_status = now + self.status_interval_s
             self.notifier.tick(now)
         return self.shutdown()
-
-    def _stall(self) -> None:
-        log.warning("test hook GESTURE_TELEOP_TEST_STALL_AFTER_S: the main loop stalls now")
-        while True:
-            time.sleep(3600)
 
     def shutdown(self) -> int:
         """Stop (zero velocity, valid; targets held), a final heartbeat, then return 0."""

@@ -58,10 +58,6 @@ if TYPE_CHECKING:  # the sources package (OpenCV) is imported when the source is
 
 log = logging.getLogger("gesture_teleop.daemon")
 
-#: Test-only hook (documented in docs/SERVICE.md): stall the main loop after this many
-#: seconds, so a test can check that the systemd watchdog pings stop.
-STALL_ENV = "GESTURE_TELEOP_TEST_STALL_AFTER_S"
-
 
 def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
     """The profile's policy with its overrides, or a ConfigError naming the key."""
@@ -363,7 +359,6 @@ def _run(
                     transport.subscribe_view(preview.robot_view.on_frame)
                 preview.start()
                 log.info("preview on http://%s:%d/", config.preview.bind, preview.port)
-            stall = environ.get(STALL_ENV)
             loop = TeleopLoop(
                 feed,
                 perceive,
@@ -379,7 +374,6 @@ def _run(
                 recorder=recorder,
                 link=link,
                 on_reload=Reloader(config, config_path, flags, environ, notifier, fps),
-                stall_after_s=float(stall) if stall else None,
                 ready_timeout_s=config.service.ready_timeout_s,
                 # live and paced sources keep the command rate while a slow frame is
                 # tracked; an as-fast-as-possible replay stays strictly one set per frame

@@ -25,6 +25,13 @@ from tests.support.notify import NotifyListener
 
 REPO = Path(__file__).resolve().parents[3]
 DAEMON = [sys.executable, "-m", "gesture_teleop.daemon.cli"]
+STALLING = REPO / "tests" / "support" / "stalling_daemon.py"
+
+
+def stalling_daemon(after_s: float) -> list[str]:
+    """The daemon with a trace that blocks ``after_s`` after its first record (the main
+    loop hangs in its feed): tests/support/stalling_daemon.py."""
+    return [sys.executable, str(STALLING), str(after_s)]
 
 
 def read_lcm_log(path: Path) -> list[tuple[float, object]]:
@@ -65,7 +72,13 @@ class Daemon:
 def start_daemon(tmp_path: Path):
     started: list[Daemon] = []
 
-    def start(*args: str, env: dict | None = None, notify: bool = True, watchdog_usec: int = 0):
+    def start(
+        *args: str,
+        env: dict | None = None,
+        notify: bool = True,
+        watchdog_usec: int = 0,
+        program: list[str] = DAEMON,
+    ):
         log_path = tmp_path / f"commands{len(started)}.lcmlog"
         environ = {
             k: v for k, v in os.environ.items() if not k.startswith(("GESTURE_TELEOP_", "NOTIFY"))
@@ -79,7 +92,7 @@ def start_daemon(tmp_path: Path):
                 environ["WATCHDOG_USEC"] = str(watchdog_usec)
         environ.update(env or {})
         argv = [
-            *DAEMON,
+            *program,
             "--transport",
             "lcm",
             "--lcm-url",

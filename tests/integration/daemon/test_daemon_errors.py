@@ -5,6 +5,7 @@ a fatal signal still gets the stop out; `record` on a full disk keeps only whole
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -19,7 +20,7 @@ from pathlib import Path
 import pytest
 from gesture_teleop.protocol.messages import BaseVelocity, DaemonState, Heartbeat
 
-from tests.integration.daemon.conftest import DAEMON, REPO
+from tests.integration.daemon.conftest import DAEMON, REPO, stalling_daemon
 
 SIM = [sys.executable, "-m", "gesture_teleop.sim_endpoint.cli"]
 VIDEO = "videos/dex_retargeting/human_hand_video.mp4"
@@ -175,9 +176,8 @@ def test_a_fatal_signal_on_a_hung_loop_still_sends_the_stop(
     """systemd's WatchdogSignal (SIGABRT) is what a hung loop gets; before, the daemon died
     of it with the last command still standing on the wire."""
     daemon = start_daemon(
-        "--source", str(husky_trace), "--loop-source",
-        env={"GESTURE_TELEOP_TEST_STALL_AFTER_S": "1.5"},
-    )  # fmt: skip
+        "--source", str(husky_trace), "--loop-source", program=stalling_daemon(1.5)
+    )  # the trace blocks the main loop 1.5 s after its first record
     daemon.notify.wait_for("READY=1", timeout=20)
     time.sleep(2.0)  # stalled now
     code, took, err = daemon.stop(signum)
@@ -185,9 +185,12 @@ def test_a_fatal_signal_on_a_hung_loop_still_sends_the_stop(
     assert took < 2.0
     assert "Traceback" not in err
     assert any("STOPPING=1" in t for t in daemon.notify.texts("STOPPING=1"))
-    base = daemon.messages(BaseVelocity)
+    events = daemon.events(BaseVelocity)
+    base = [b for _, b in events]
     assert all(b.valid and b.v == 0.0 and b.omega == 0.0 for b in base[-3:]), base[-3:]
     assert daemon.messages(Heartbeat)[-1].state == DaemonState.STOPPING
+    times = [t for t, _ in events]
+    assert max(b - a for a, b in itertools.pairwise(times)) > 0.3, "the loop never hung"
 
 
 @pytest.mark.skipif(shutil.which("unshare") is None, reason="util-linux unshare is missing")

@@ -19,6 +19,8 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
 )
 
+from tests.integration.daemon.conftest import stalling_daemon
+
 WATCHDOG_USEC = 400_000  # the daemon must ping every 0.2 s
 
 
@@ -62,9 +64,11 @@ def test_sigint_also_stops_cleanly(start_daemon, husky_trace) -> None:
 
 
 def test_stalled_loop_stops_watchdog_pings(start_daemon, husky_trace) -> None:
+    """The pings come from the main loop: a source that blocks it (1 s after its first
+    record) stops them, while the daemon's other threads run on."""
     daemon = start_daemon(
         "--source", str(husky_trace), "--loop-source",
-        env={"GESTURE_TELEOP_TEST_STALL_AFTER_S": "1.0"}, watchdog_usec=WATCHDOG_USEC,
+        watchdog_usec=WATCHDOG_USEC, program=stalling_daemon(1.0),
     )  # fmt: skip
     ready_at = daemon.notify.wait_for("READY=1", timeout=20)
     time.sleep(2.5)

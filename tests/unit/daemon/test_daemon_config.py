@@ -130,7 +130,7 @@ def test_env_config_path_and_shipped_example(tmp_path: Path) -> None:
 
 
 def test_env_layer_ignores_non_config_variables() -> None:
-    layer = env_layer({"GESTURE_TELEOP_TEST_STALL_AFTER_S": "1", "PATH": "/bin"})
+    layer = env_layer({"GESTURE_TELEOP_DATA": "/srv/data", "PATH": "/bin"})
     assert layer == {}
 
 
