@@ -20,7 +20,7 @@ from gesture_teleop.daemon.config import DaemonConfig
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
 from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
-from gesture_teleop.daemon.perception.types import Frame, HandTracker, Observation, Perceived
+from gesture_teleop.daemon.perception.types import HandTracker, Observation, Perceived, SourceItem
 
 if TYPE_CHECKING:
     from gesture_teleop.daemon.perception.models import ModelPaths, Variant
@@ -49,7 +49,7 @@ class Perception:
         with --model-variant auto); empty without a hand tracker (a trace)."""
         return "" if self.hands is None else self.hands.model_variant
 
-    def track(self, item: Frame | Observation) -> Observation:
+    def track(self, item: SourceItem) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
             return item
         if self.hands is None:
@@ -65,7 +65,7 @@ class Perception:
             pose=self.pose.detect(item.image, t_ms) if self.pose is not None else None,
         )
 
-    def __call__(self, item: Frame | Observation) -> Perceived:
+    def __call__(self, item: SourceItem) -> Perceived:
         begin = time.perf_counter()
         seen = self.track(item)
         tracked = time.perf_counter()
