@@ -52,7 +52,7 @@ from typing import Any, Protocol
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK
 from gesture_teleop.daemon.config import LoopConfig
 from gesture_teleop.daemon.feeds import Feed, wall_us
-from gesture_teleop.daemon.perception.types import Frame, Observation
+from gesture_teleop.daemon.perception.types import Perceived, SourceItem
 from gesture_teleop.daemon.policy.base import Commands, TeleopPolicy
 from gesture_teleop.daemon.publisher import Publisher
 from gesture_teleop.daemon.robotlink import STATUS_TEXT, LinkView, RobotLink
@@ -79,19 +79,14 @@ EARLY_FRACTION = 0.8  # a frame's commands may go out this early in the command 
 ROBOT_WAIT_S = 0.5  # at start, how long the loop waits to hear the robot and take its lease
 
 
-@dataclass(slots=True)
-class Perceived:
-    observation: Observation
-    track_ms: float
-    classify_ms: float
-
-
 class Perceive(Protocol):
-    def __call__(self, frame: Frame) -> Perceived: ...
+    def __call__(self, frame: SourceItem) -> Perceived: ...
 
 
 class PreviewSink(Protocol):
-    def offer(self, frame: Frame, perceived: Perceived, commands: Commands, status: Any) -> None:
+    def offer(
+        self, frame: SourceItem, perceived: Perceived, commands: Commands, status: Any
+    ) -> None:
         """Hand over references; the preview draws in its own thread, only when watched."""
 
 
@@ -228,7 +223,6 @@ class TeleopLoop:
         preview: PreviewSink | None = None,
         recorder: PreviewSink | None = None,
         on_reload: Callable[[TeleopLoop], None] | None = None,
-        stall_after_s: float | None = None,
         ready_timeout_s: float = 5.0,
         threaded_perception: bool = False,
         link: RobotLink | None = None,
@@ -247,7 +241,6 @@ class TeleopLoop:
         self.preview = preview
         self.recorder = recorder  # the MCAP session log (daemon/mcap_sink.py), same hand-over
         self.on_reload = on_reload
-        self.stall_after_s = stall_after_s
         self.ready_timeout_s = ready_timeout_s
         self.clock = clock
         # None: no robot link (tests and tools that look at the daemon's own output); the
@@ -273,9 +266,24 @@ class TeleopLoop:
         if link is not None:
             link.add_listener(self._on_robot_state)
 
+    # -- changes from outside (SIGHUP) -----------------------------------------------------
+
+    def swap_policy(self, policy: TeleopPolicy, profile_name: str) -> None:
+        """Hand control to ``policy``: the old one's stop goes out first (its clutch lets
+        go, its targets hold), then the Heartbeat names the new profile."""
+        self.publisher.publish_commands(self.policy.stop(self.policy_time(self.clock())), wall_us())
+        self.policy = policy
+        self.profile = policy.profile_id
+        self.profile_name = profile_name
+
+    def apply_settings(self, settings: LoopConfig, status_interval_s: float) -> None:
+        """New rates, timeouts and stop repeats, from the next iteration on."""
+        self.settings = settings
+        self.status_interval_s = status_interval_s
+
     # -- one frame ------------------------------------------------------------------------
 
-    def process(self, frame: Frame) -> Commands | None:
+    def process(self, frame: SourceItem) -> Commands | None:
         """Perception and policy for one frame; None when a stage failed (counted)."""
         begin = time.perf_counter()
         try:
@@ -284,12 +292,12 @@ class TeleopLoop:
             return self._failed(frame, exc)
         return self._decide(frame, perceived, begin)
 
-    def _failed(self, frame: Frame, error: BaseException) -> None:
+    def _failed(self, frame: SourceItem, error: BaseException) -> None:
         self.errors += 1
         log.error("frame %d failed; it is skipped", frame.index, exc_info=error)
         return None
 
-    def _decide(self, frame: Frame, perceived: Perceived, begin: float) -> Commands | None:
+    def _decide(self, frame: SourceItem, perceived: Perceived, begin: float) -> Commands | None:
         """The policy step for a perceived frame, and the per-frame statistics."""
         t_policy = time.perf_counter()
         try:
@@ -313,7 +321,7 @@ class TeleopLoop:
                     sink.offer(frame, perceived, commands, status)
         return commands
 
-    def _next_commands(self, deadline: float) -> tuple[Frame | None, Commands | None, bool]:
+    def _next_commands(self, deadline: float) -> tuple[SourceItem | None, Commands | None, bool]:
         """Wait until `deadline` for a frame and decide on it: (frame, commands, ended).
 
         Synchronously, or with a PerceptionWorker: a new frame is taken from the feed only
@@ -340,7 +348,7 @@ class TeleopLoop:
             return None, None, False
         return self._finish(done)
 
-    def _recent(self, frame: Frame) -> bool:
+    def _recent(self, frame: SourceItem) -> bool:
         """Commands from a frame captured longer than frame_timeout_s ago (a tracker that
         slow) are not published: the loop keeps sending the stop instead. An
         as-fast-as-possible replay has no real time, so every frame counts."""
@@ -351,7 +359,7 @@ class TeleopLoop:
         log.warning("frame %d is %.0f ms old when decided: stop instead", frame.index, 1e3 * age_s)
         return False
 
-    def _finish(self, done: Done) -> tuple[Frame, Commands | None, bool]:
+    def _finish(self, done: Done) -> tuple[SourceItem, Commands | None, bool]:
         if done.error is not None:
             return done.frame, self._failed(done.frame, done.error), False
         return done.frame, self._decide(done.frame, done.result, self._submitted_at), False
@@ -476,7 +484,7 @@ class TeleopLoop:
             link=self.link_status(now),
             keyed=self.publisher.transport.keyed,
             robot=None if self.link is None else self.link.view(),
-            hold_reason=getattr(self.policy, "hold_reason", ""),
+            hold_reason=self.policy.hold_reason,
         )
 
     def policy_time(self, now: float) -> float:
@@ -521,7 +529,6 @@ class TeleopLoop:
         # from a repeat): with frames faster than the rate the rate stays fixed, and with
         # frames slower than the rate (a slow tracker) they never wait behind a repeat.
         last_fresh = -math.inf
-        stall_at = None if self.stall_after_s is None else now + self.stall_after_s
         self._take_the_lease()
         while not self.flags.stop_requested:
             if self.link is not None:
@@ -543,8 +550,6 @@ class TeleopLoop:
             if pending and not fast:  # held by the early rule: wake when it may go out
                 deadline = max(now, min(deadline, last_fresh + EARLY_FRACTION * period))
             frame, commands, ended = self._next_commands(deadline)
-            if stall_at is not None and self.clock() >= stall_at:
-                self._stall()
             if ended:
                 break
             if frame is not None and commands is not None and self._recent(frame):
@@ -603,11 +608,6 @@ class TeleopLoop:
                 next_status = now + self.status_interval_s
             self.notifier.tick(now)
         return self.shutdown()
-
-    def _stall(self) -> None:
-        log.warning("test hook GESTURE_TELEOP_TEST_STALL_AFTER_S: the main loop stalls now")
-        while True:
-            time.sleep(3600)
 
     def shutdown(self) -> int:
         """Stop (zero velocity, valid; targets held), a final heartbeat, then return 0."""

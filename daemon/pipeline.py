@@ -1,7 +1,7 @@
 """The perception stage of the loop: frame -> hands (+ pose) -> MLP -> One Euro -> debounce
 -> operator frame.
 
-``Perception(frame)`` returns a :class:`~gesture_teleop.daemon.loop.Perceived` (the
+``Perception(frame)`` returns a :class:`~gesture_teleop.daemon.perception.types.Perceived` (the
 Observation for the policy plus per-stage times). Image frames go through the MediaPipe
 trackers; trace records (already tracked, raw camera coordinates) skip straight to the
 classifier, so a replayed trace exercises the same classifier, filter, debounce and
@@ -13,16 +13,17 @@ pose tracker is built and run only when the profile needs it.
 from __future__ import annotations
 
 import time
-from argparse import Namespace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesture_teleop.daemon.config import DaemonConfig
-from gesture_teleop.daemon.loop import Perceived
 from gesture_teleop.daemon.perception.debounce import DebounceConfig, HandDebouncers
 from gesture_teleop.daemon.perception.filters import HandFilterBank, OneEuroConfig
 from gesture_teleop.daemon.perception.operator_frame import OperatorFrame
-from gesture_teleop.daemon.perception.types import Frame, Observation
+from gesture_teleop.daemon.perception.types import HandTracker, Observation, Perceived, SourceItem
+
+if TYPE_CHECKING:
+    from gesture_teleop.daemon.perception.models import ModelPaths, Variant
 
 
 class Perception:
@@ -31,7 +32,7 @@ class Perception:
         classifier: Any,
         debouncers: HandDebouncers,
         filters: HandFilterBank,
-        hands: Any | None = None,
+        hands: HandTracker | None = None,
         pose: Any | None = None,
         frame: OperatorFrame | None = None,
     ) -> None:
@@ -46,9 +47,9 @@ class Perception:
     def model_variant(self) -> str:
         """The hand model in use: full | lite | custom (--hand-model) | auto (still probing
         with --model-variant auto); empty without a hand tracker (a trace)."""
-        return getattr(self.hands, "model_variant", "")
+        return "" if self.hands is None else self.hands.model_variant
 
-    def track(self, item: Frame | Observation) -> Observation:
+    def track(self, item: SourceItem) -> Observation:
         if isinstance(item, Observation):  # a trace record: hands already tracked
             return item
         if self.hands is None:
@@ -64,7 +65,7 @@ class Perception:
             pose=self.pose.detect(item.image, t_ms) if self.pose is not None else None,
         )
 
-    def __call__(self, item: Frame | Observation) -> Perceived:
+    def __call__(self, item: SourceItem) -> Perceived:
         begin = time.perf_counter()
         seen = self.track(item)
         tracked = time.perf_counter()
@@ -81,14 +82,18 @@ class Perception:
                 tracker.close()
 
 
-def model_namespace(config: DaemonConfig, variant: str | None = None) -> Namespace:
+def model_paths(config: DaemonConfig, variant: Variant, *, need_pose: bool) -> ModelPaths:
+    """The model files ``config.perception`` names (``variant`` of the cached hand model)."""
+    from gesture_teleop.daemon.perception.models import resolve_models
+
     p = config.perception
-    return Namespace(
+    return resolve_models(
         models_dir=p.models_dir or None,
-        model_variant=variant or p.model_variant,
+        variant=variant,
         hand_model=p.hand_model or None,
         pose_model=p.pose_model or None,
-        no_fetch=not p.fetch_models,
+        allow_fetch=p.fetch_models,
+        need_pose=need_pose,
     )
 
 
@@ -116,21 +121,22 @@ def build_perception(
     """Load the classifier and, for image sources, the MediaPipe models (fetched if missing).
     ``frame_budget_s`` (1 / the camera's fps) is what --model-variant auto fits a model to."""
     p = config.perception
-    hands = pose = None
+    hands: HandTracker | None = None
+    pose = None
     if needs_trackers:
+        from gesture_teleop.daemon.perception import hands as mediapipe_hands
         from gesture_teleop.daemon.perception.auto_variant import AutoVariantHands
-        from gesture_teleop.daemon.perception.hands import HandTracker
-        from gesture_teleop.daemon.perception.models import models_from_args
         from gesture_teleop.daemon.perception.parallel_hands import (
             ParallelHandTracker,
             ParallelTrackingConfig,
             SerialHandTracker,
+            SlotHandTracker,
         )
         from gesture_teleop.daemon.perception.pose import PoseTracker
 
         auto = p.model_variant == "auto"
-        variant = "full" if auto else p.model_variant
-        paths = models_from_args(model_namespace(config, variant), need_pose=needs_pose)
+        variant: Variant = "lite" if p.model_variant == "lite" else "full"  # auto starts full
+        paths = model_paths(config, variant, need_pose=needs_pose)
         options: dict[str, Any] = {
             "num_hands": p.num_hands,
             "min_hand_detection_confidence": p.min_detection_confidence,
@@ -139,22 +145,23 @@ def build_perception(
             "mirror": p.mirror,
         }
 
-        def hand_tracker(model: Path):
+        def hand_tracker(model: Path) -> mediapipe_hands.HandTracker | SlotHandTracker:
             if p.num_hands == 1:  # MediaPipe's own: it searches only while it tracks nothing
-                return HandTracker(model, **options)
+                return mediapipe_hands.HandTracker(model, **options)
             tracker = ParallelHandTracker if p.hand_tracker == "parallel" else SerialHandTracker
             search = ParallelTrackingConfig(search_every=p.palm_search_every)
             return tracker(model, config=search, **options)
 
         if auto:
-            lite = models_from_args(model_namespace(config, "lite"), need_pose=False).hand
+            lite = model_paths(config, "lite", need_pose=False).hand
             model = {"full": paths.hand, "lite": lite}
             hands = AutoVariantHands(
                 lambda v: hand_tracker(model[v]), frame_budget_s=frame_budget_s
             )
         else:
-            hands = hand_tracker(paths.hand)
-            hands.model_variant = "custom" if p.hand_model else p.model_variant
+            tracker = hand_tracker(paths.hand)
+            tracker.model_variant = "custom" if p.hand_model else p.model_variant
+            hands = tracker
         if needs_pose:
             pose = PoseTracker(paths.pose)
     filters = HandFilterBank(OneEuroConfig(p.filter_min_cutoff, p.filter_beta, p.filter_d_cutoff))

@@ -19,7 +19,7 @@ import socket
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, report
 from gesture_teleop.common.notify import Notifier
@@ -36,7 +36,6 @@ from gesture_teleop.daemon.feeds import (
     Feed,
     GrabbedPacedFeed,
     LiveFeed,
-    LoopingSource,
     PacedFeed,
     wall_us,
 )
@@ -52,17 +51,12 @@ from gesture_teleop.protocol.authority import (
     load_key,
     resolve_key_file,
 )
-from gesture_teleop.protocol.messages import BaseVelocity, ProfileId
+from gesture_teleop.protocol.messages import BaseVelocity
+
+if TYPE_CHECKING:  # the sources package (OpenCV) is imported when the source is opened
+    from gesture_teleop.daemon.sources import FrameSource
 
 log = logging.getLogger("gesture_teleop.daemon")
-
-#: Test-only hook (documented in docs/SERVICE.md): stall the main loop after this many
-#: seconds, so a test can check that the systemd watchdog pings stop.
-STALL_ENV = "GESTURE_TELEOP_TEST_STALL_AFTER_S"
-
-
-def profile_id(policy: TeleopPolicy) -> ProfileId:
-    return ProfileId(getattr(policy, "profile_id", ProfileId.NONE))
 
 
 def build_policy_checked(config: DaemonConfig) -> TeleopPolicy:
@@ -103,13 +97,13 @@ def is_camera_spec(spec: str) -> bool:
     return source_is_camera(spec)
 
 
-def source_opener(config: DaemonConfig) -> Callable[[], Any]:
+def source_opener(config: DaemonConfig) -> Callable[[], FrameSource]:
     from gesture_teleop.daemon.sources import open_source
 
     src = config.source
     options = {"width": src.width, "height": src.height, "fps": src.fps}
 
-    def open_it():
+    def open_it() -> FrameSource:
         return (
             open_source(src.spec, **options) if is_camera_spec(src.spec) else open_source(src.spec)
         )
@@ -126,14 +120,14 @@ def build_feed(config: DaemonConfig) -> Feed:
     if is_camera_spec(config.source.spec):
         return LiveFeed(opener, reconnect_max_s=config.source.reconnect_max_s).start()
     try:
-        source = LoopingSource(opener) if config.source.loop else opener()
+        source = sources.LoopingSource(opener) if config.source.loop else opener()
     except (OSError, ValueError, sources.SourceError) as exc:
         raise ConfigError("source.spec", str(exc)) from None
     retryable = (sources.CorruptFrame,)
     if config.loop.as_fast_as_possible:
         return FastFeed(source, retryable)
     speed = config.source.replay_speed
-    if getattr(source, "kind", "frames") == "frames":  # images to decode: as a camera does
+    if source.kind == "frames":  # images to decode: as a camera does
         return GrabbedPacedFeed(source, retryable, speed=speed)
     return PacedFeed(source, retryable, speed=speed)  # a trace: nothing to decode
 
@@ -257,7 +251,7 @@ def build_perception_checked(
         return build_perception(
             config,
             needs_pose=policy.needs_pose,
-            needs_trackers=getattr(feed, "kind", "frames") == "frames",
+            needs_trackers=feed.kind == "frames",
             frame_budget_s=frame_budget_s,
         )
     except ModelError as exc:
@@ -277,14 +271,13 @@ def open_preview(config: DaemonConfig, policy: TeleopPolicy) -> Any:
     """The preview server, bound before the transport opens: a bad address or a port in
     use is a ConfigError (exit 2, nothing sent)."""
     from gesture_teleop.daemon.pipeline import operator_frame
-    from gesture_teleop.daemon.preview.overlay import menu_buttons
     from gesture_teleop.daemon.preview.server import PreviewServer
 
     try:
         return PreviewServer(
             config.preview,
             profile_name=config.policy.profile,
-            buttons=menu_buttons(policy),
+            buttons=policy.menu_buttons,
             flip_image=operator_frame(config).flip_x,
         )
     except OSError as exc:
@@ -325,7 +318,7 @@ def _run(
     notifier = Notifier(environ)
     closers: list[Callable[[], None]] = [feed.close]
     try:
-        fps = (getattr(feed, "fps", None) or config.source.fps) * config.source.replay_speed
+        fps = (feed.fps or config.source.fps) * config.source.replay_speed
         perceive = build_perception_checked(config, policy, feed, frame_budget_s=1.0 / fps)
         closers.append(perceive.close)
         frame_timeout = effective_frame_timeout(config.loop.frame_timeout_s, fps)
@@ -367,14 +360,13 @@ def _run(
                     transport.subscribe_view(preview.robot_view.on_frame)
                 preview.start()
                 log.info("preview on http://%s:%d/", config.preview.bind, preview.port)
-            stall = environ.get(STALL_ENV)
             loop = TeleopLoop(
                 feed,
                 perceive,
                 policy,
                 publisher,
                 settings,
-                profile=profile_id(policy),
+                profile=policy.profile_id,
                 profile_name=config.policy.profile,
                 status_interval_s=config.service.status_interval_s,
                 notifier=notifier,
@@ -383,7 +375,6 @@ def _run(
                 recorder=recorder,
                 link=link,
                 on_reload=Reloader(config, config_path, flags, environ, notifier, fps),
-                stall_after_s=float(stall) if stall else None,
                 ready_timeout_s=config.service.ready_timeout_s,
                 # live and paced sources keep the command rate while a slow frame is
                 # tracked; an as-fast-as-possible replay stays strictly one set per frame
@@ -393,7 +384,7 @@ def _run(
             emergency_stop(publisher, policy, config.loop.stop_repeats, notifier)
             raise
         if preview is not None:
-            preview.live_robot = lambda: (link.view(), getattr(loop.policy, "hold_reason", ""))
+            preview.live_robot = lambda: (link.view(), loop.policy.hold_reason)
         log.info(
             "running: source=%s profile=%s transport=%s rate=%.0f Hz model=%s",
             config.source.spec,
@@ -498,15 +489,10 @@ class Reloader:
         if pending:
             log.warning("SIGHUP: changes to [%s] take effect on restart", ", ".join(pending))
         if policy is not None:
-            loop.publisher.publish_commands(
-                loop.policy.stop(loop.policy_time(loop.clock())), wall_us()
-            )
-            loop.policy = policy
-            loop.profile = profile_id(policy)
-            loop.profile_name = new.policy.profile
+            loop.swap_policy(policy, new.policy.profile)
         timeout = effective_frame_timeout(new.loop.frame_timeout_s, self._source_fps)
-        loop.settings = dataclasses.replace(new.loop, frame_timeout_s=timeout)
-        loop.status_interval_s = new.service.status_interval_s
+        settings = dataclasses.replace(new.loop, frame_timeout_s=timeout)
+        loop.apply_settings(settings, new.service.status_interval_s)
         set_level(new.service.log_level)
         kept = {s: getattr(self.config, s) for s in self.RESTART_SECTIONS}
         self.config = dataclasses.replace(new, **kept)

@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 from gesture_teleop.daemon.perception.types import Observation
+from gesture_teleop.daemon.policy.menu import MenuButton
 from gesture_teleop.protocol.messages import (
     ArmTarget,
     BaseVelocity,
@@ -17,6 +18,7 @@ from gesture_teleop.protocol.messages import (
     Gripper,
     HandJoints,
     ModeState,
+    ProfileId,
     RobotState,
 )
 
@@ -40,6 +42,19 @@ class TeleopPolicy(ABC):
 
     #: True when the profile needs body-pose landmarks (the loop runs the pose model only then).
     needs_pose: bool = False
+    #: What the Heartbeat says this daemon drives (a profile may set it per instance).
+    profile_id: ProfileId = ProfileId.NONE
+
+    @property
+    def hold_reason(self) -> str:
+        """Why target modes hold (for the operator), "" when they may engage."""
+        return ""
+
+    @property
+    def menu_buttons(self) -> tuple[MenuButton, ...]:
+        """The hover menu's layout, in the order ``ModeState.hover_button`` counts (empty:
+        the profile has no menu). The preview draws it."""
+        return ()
 
     @abstractmethod
     def step(self, obs: Observation) -> Commands:
