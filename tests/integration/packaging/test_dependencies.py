@@ -143,11 +143,15 @@ def test_pyproject_resolves_wheels_only_to_the_locked_set(tmp_path: Path) -> Non
     )  # fmt: skip
 
     def compile_for(target: tuple[tuple[int, int], str]) -> subprocess.CompletedProcess:
+        # the target is --python-platform/--python-version; the interpreter (only used to
+        # build sdists, which --only-binary forbids) is ours: else uv looks for a 3.12 and
+        # spends ~10 s failing to download one where only the package index is reachable
         python, arch = target
         return subprocess.run(
             [uv(), "pip", "compile", "pyproject.toml", "--only-binary", ":all:",
              "--python-platform", f"{arch}-manylinux_2_{GLIBC_MINOR}",
              "--python-version", "{}.{}".format(*python), "-c", str(constraints),
+             "--python", sys.executable, "--no-python-downloads",
              "--no-header", "--no-annotate", "-q"],
             capture_output=True, text=True, cwd=REPO, timeout=240,
         )  # fmt: skip
