@@ -69,11 +69,34 @@ def reel(tmp_path_factory, shared_data: Path) -> Path:
     return video
 
 
+@pytest.fixture(scope="module")
+def start_weights(tmp_path_factory) -> Path:
+    """The shipped weights cut to their first two members (same recipe, features, classes):
+    fine-tuning and the None checks cost a third less than with all three, and the
+    per-member loop and the ensemble file format are still exercised."""
+    from gesture_teleop.daemon.perception.mlp import Ensemble
+
+    shipped = GestureClassifier.load()
+    assert len(shipped.model.members) >= 2, "the shipped model is no ensemble any more"
+    start = GestureClassifier(
+        Ensemble(shipped.model.members[:2]),
+        shipped.classes,
+        threshold=shipped.threshold,
+        mirrored_image=shipped.mirrored_image,
+        metadata={**shipped.metadata, "members": 2},
+        feature_version=shipped.feature_version,
+    )
+    path = tmp_path_factory.mktemp("weights") / "start.npz"
+    start.save(path)
+    return path
+
+
 def test_enrol_from_a_video_saves_weights_the_operator_flag_loads(
-    reel: Path, shared_data: Path, tmp_path: Path
+    reel: Path, start_weights: Path, shared_data: Path, tmp_path: Path
 ) -> None:
     args = ["alice", "--source", str(reel), "--classes", "OpenPalm,None", "--seconds", "1.5",
-            "--countdown", "1", "--data", str(shared_data), "--replay-synthetic", "30"]  # fmt: skip
+            "--countdown", "1", "--data", str(shared_data), "--replay-synthetic", "30",
+            "--weights", str(start_weights)]  # fmt: skip
     result = _enrol(*args, xdg=tmp_path)
     assert result.returncode in (0, 1), result.stderr
     assert "step 1/4: OpenPalm" in result.stdout and "step 2/4: None" in result.stdout
@@ -92,12 +115,12 @@ def test_enrol_from_a_video_saves_weights_the_operator_flag_loads(
     assert attempts[-1]["accepted"] and summary["saved"] == str(path)
     assert after["accuracy"] >= before["accuracy"] and after["ClosedFist"] <= before["ClosedFist"]
     enrolled = GestureClassifier.load(operator="alice")
-    shipped = GestureClassifier.load()
+    start = GestureClassifier.load(start_weights)
     assert enrolled.metadata["operator"] == "alice"
-    assert len(enrolled.model.members) == len(shipped.model.members)
+    assert len(enrolled.model.members) == len(start.model.members) == 2
     differs = any(
         not np.array_equal(a.weights[0], b.weights[0])
-        for a, b in zip(enrolled.model.members, shipped.model.members, strict=True)
+        for a, b in zip(enrolled.model.members, start.model.members, strict=True)
     )
     assert differs, "fine-tuning changed nothing"
 

@@ -5,6 +5,7 @@ operator's Heartbeat; and over LCM beside the commands without disturbing their 
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -121,8 +122,10 @@ def test_lcm_view_beside_the_commands_costs_receivers_no_rejects(netns, tmp_path
         "import sys, time\n"
         "from gesture_teleop.protocol.transports import open_transport\n"
         f"t = open_transport('lcm', url={url!r}); n = []\n"
-        "t.subscribe_view(n.append)\n"
-        "time.sleep(15); print(len(n), n[-1].width if n else 0); t.close()\n"
+        "t.subscribe_view(n.append); end = time.monotonic() + 15\n"
+        "while len(n) < 6 and time.monotonic() < end:\n"
+        "    time.sleep(0.05)\n"
+        "print(len(n), n[-1].width if n else 0); t.close()\n"
     )
     try:
         recorder = netns.popen(
@@ -133,6 +136,9 @@ def test_lcm_view_beside_the_commands_costs_receivers_no_rejects(netns, tmp_path
         count = netns.run(
             [sys.executable, "-c", counter], capture_output=True, text=True, cwd=ROOT
         ).stdout.split()
+        # the recorder heard the frames the counter did (it subscribed first): up to 15 s
+        # of them, or 6; then its summary
+        recorder.send_signal(signal.SIGTERM)
         stderr = recorder.communicate(timeout=30)[1]
     finally:
         sim.terminate()
