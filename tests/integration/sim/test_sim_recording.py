@@ -138,7 +138,7 @@ def test_gesture_daemon_replay_sends_a_recorded_episode_over_lcm(sim_run, tmp_pa
     states_path = tmp_path / "states.jsonl"
     listener = sim_run.netns.popen(
         [sys.executable, "-m", "tests.support.script_sender", "--transport", "lcm",
-         "--lcm-url", LCM_URL, "--record-only", str(states_path), "--duration", "12"],
+         "--lcm-url", LCM_URL, "--record-only", str(states_path), "--duration", "30"],
         cwd=ROOT,
     )  # fmt: skip
     proc = sim_run.netns.run(
@@ -146,12 +146,22 @@ def test_gesture_daemon_replay_sends_a_recorded_episode_over_lcm(sim_run, tmp_pa
          "--transport", "lcm", "--lcm-url", LCM_URL],
         cwd=ROOT, capture_output=True, text=True, timeout=60, check=False,
     )  # fmt: skip
+    replay_end = time.time()
     assert proc.returncode == 0, proc.stderr + sim_run.log()
     assert f"{len(episode.actions) + 3} frames" in proc.stdout  # with the stopped lead-in
-    listener.wait(timeout=30)
     from tests.support.script_sender import read_states
 
+    # the robot's states until 1.5 s after the replay ended (the listener writes and
+    # flushes whole lines; it was a fixed 12 s recording, ~6 s past the replay's end)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and listener.poll() is None:
+        if any(s["recv_wall"] >= replay_end + 1.5 for s in read_states(states_path)[-5:]):
+            break
+        time.sleep(0.1)
+    listener.terminate()
+    listener.wait(timeout=30)
     states = read_states(states_path)
+    assert states[-1]["recv_wall"] >= replay_end + 1.5, "the robot went silent"
     moved = [s for s in states if s["base_x"] > 0.01]
     assert moved, "the replay did not move the robot\n" + proc.stderr + sim_run.log()
     final = states[-1]
