@@ -4,6 +4,7 @@ namespace (`netns` fixture), over LCM udpm or CAN (python-can udp_multicast)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -227,6 +228,16 @@ class Chain:
         return "\n".join(f"--- {p.name} ---\n{p.log()[-tail:]}" for p in self.processes)
 
     def close(self) -> None:
-        for process in reversed(self.processes):
-            if process.alive():
-                process.stop(timeout=5)
+        """SIGTERM to every process still running (the last started first), then reap them:
+        they shut down side by side, not one after the other."""
+        running = [p for p in reversed(self.processes) if p.alive()]
+        for process in running:
+            with contextlib.suppress(ProcessLookupError):
+                process.signal(signal.SIGTERM)
+        deadline = time.monotonic() + 5.0
+        for process in running:
+            try:
+                process.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                process.popen.kill()
+                process.popen.wait(timeout=5)
