@@ -54,9 +54,17 @@ format: venv
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
+# The pure CPU unit tests (marker `parallel`, tests/conftest.py) on both cores, a file per
+# worker; then the rest one test at a time, so nothing that measures wall time or runs
+# real-time processes shares the CPU with another test. Both runs always run.
 test: setup lint
 	@$(BIN)/python -m compileall -q -j 0 $(OWN_CODE) >/dev/null
-	$(BIN)/pytest
+	@status=0; \
+	echo "$(BIN)/pytest -n 2 --dist loadfile -m parallel tests/unit"; \
+	$(BIN)/pytest -n 2 --dist loadfile -m parallel tests/unit || status=$$?; \
+	echo "$(BIN)/pytest -m 'not parallel'"; \
+	$(BIN)/pytest -m "not parallel" || status=$$?; \
+	exit $$status
 
 demo: setup
 	$(BIN)/python demo/teleop_demo.py
