@@ -144,7 +144,13 @@ def test_replay_of_a_recorded_run_moves_a_fresh_robot_0_m(chain, twice_trace):
     bus = start_robot(chain)
     capture_path = chain.dir / ("capture.lcmlog" if chain.wire == "lcm" else "capture.log")
     capture = _capture(chain, capture_path)
-    time.sleep(1.0)
+    # both loggers create their file once on the bus (was a fixed 1 s); the daemon then
+    # takes well over a second to send its first message
+    deadline = time.monotonic() + 30
+    while not capture_path.exists():
+        assert capture.alive() and time.monotonic() < deadline, capture.log()
+        time.sleep(0.05)
+    time.sleep(0.1)
     daemon = chain.start_daemon(twice_trace, "husky_vx300")
     assert daemon.popen.wait(timeout=90) == 0, chain.logs()
     time.sleep(0.5)
