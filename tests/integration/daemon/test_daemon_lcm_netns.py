@@ -14,23 +14,26 @@ import pytest
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
 RECEIVER = """
-import json, sys, time
+import json, signal, sys, time
 from gesture_teleop.protocol.transports import open_transport
 t = open_transport("lcm", url=sys.argv[1])
 got = []
 t.subscribe(lambda m: got.append((time.time(), type(m).__name__, getattr(m, "v", None),
                                   m.valid, getattr(m, "state", None))))
 end = time.monotonic() + float(sys.argv[2])
-while time.monotonic() < end:
-    t.poll(0.05)
-print(json.dumps({"got": got, "rejected": t.rejects.total}))
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))  # the test is done: report
+try:
+    while time.monotonic() < end:
+        t.poll(0.05)
+finally:
+    print(json.dumps({"got": got, "rejected": t.rejects.total}))
 """
 
 
 @pytest.mark.netns
 def test_daemon_to_receiver_over_udpm(netns, husky_trace: Path) -> None:
     receiver = netns.popen(
-        [sys.executable, "-c", RECEIVER, URL, "6"], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", RECEIVER, URL, "20"], stdout=subprocess.PIPE, text=True
     )
     time.sleep(0.5)
     daemon = netns.popen(
@@ -42,6 +45,8 @@ def test_daemon_to_receiver_over_udpm(netns, husky_trace: Path) -> None:
     daemon.send_signal(signal.SIGTERM)
     _, err = daemon.communicate(timeout=10)
     assert daemon.returncode == 0, err
+    time.sleep(0.3)  # the daemon's last datagrams (its stop) are in (was: a fixed 6 s receiver)
+    receiver.send_signal(signal.SIGTERM)
     out, _ = receiver.communicate(timeout=15)
     result = json.loads(out)
     assert result["rejected"] == 0
