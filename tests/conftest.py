@@ -10,17 +10,16 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 sys.path.insert(0, str(ROOT))  # so tests can `import tests.support...`
 
-# Unit test files that measure wall time, run real-time threads or processes, or share a
-# cache folder. Every other unit test is pure CPU on its own data and gets the marker
-# `parallel`: `make test` runs those on both cores (pytest-xdist), then everything else,
-# these included, one test at a time as before (see the Makefile). A plain `pytest` runs
-# all of them serially.
+# Unit test files that measure wall time, or run threads, processes or sockets in real
+# time (the load-flaky ones among them). Every other unit test is pure CPU on its own data
+# and gets the marker `parallel`: `make test` runs those on both cores (pytest-xdist), then
+# everything else, these included, one test at a time as before (see the Makefile). A plain
+# `pytest` runs all of them serially.
 SERIAL_UNIT = {
     "daemon/test_daemon_failsafe.py",
     "daemon/test_daemon_feeds.py",
     "daemon/test_daemon_loop.py",
     "daemon/test_daemon_systemd.py",
-    "daemon/test_native_log.py",
     "daemon/test_robotlink.py",
     "perception/test_frame_sources.py",
     "protocol/test_transports.py",
@@ -28,7 +27,6 @@ SERIAL_UNIT = {
     "sim/test_script_sender.py",
     "sim/test_sim_authority.py",
     "sim/test_sim_safety.py",
-    "test_typecheck.py",
 }
 
 
