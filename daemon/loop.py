@@ -167,6 +167,7 @@ class Snapshot:
             link=self.link,
             keyed=self.keyed,
             model_variant=self.model_variant,
+            **({} if self.robot is None else self.robot.heartbeat_fields()),
         )
 
     def status_line(self) -> str:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from gesture_teleop.protocol.messages import (
     REJECT_FIELDS,
@@ -22,6 +23,7 @@ from gesture_teleop.protocol.messages import (
     WatchdogState,
 )
 from gesture_teleop.protocol.transports.base import Transport
+from gesture_teleop.protocol.validation import ROBOT_AGE_S
 
 #: A nonce heard longer ago than this is not echoed: the robot accepts a nonce until
 #: NONCE_WINDOW_S (1 s) after it replaced it, so one heard 0.8 s ago is still good, with
@@ -91,6 +93,23 @@ class LinkView:
             return {}
         counters = self.state.rejected
         return {name: getattr(counters, name) for name in REJECT_FIELDS if getattr(counters, name)}
+
+    def heartbeat_fields(self) -> dict[str, Any]:
+        """The Heartbeat's robot_* fields: the latest RobotState as this daemon sees it
+        (nothing before one was heard; the age saturates at the protocol's range)."""
+        state = self.state
+        if state is None:
+            return {}
+        return {
+            "robot_heard": True,
+            "robot_age_s": min(max(self.age_s or 0.0, ROBOT_AGE_S[0]), ROBOT_AGE_S[1]),
+            "robot_watchdog": state.watchdog,
+            "robot_estop": state.estop_engaged,
+            "lease_holder": state.lease_holder,
+            "holds_lease": state.lease_holder != 0 and state.lease_holder == self.session,
+            "task_success": state.task_success,
+            "robot_rejected": state.rejected,
+        }
 
     def summary(self) -> str:
         """One line for STATUS= and the log."""

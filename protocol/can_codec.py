@@ -56,6 +56,7 @@ from gesture_teleop.protocol.errors import (
 from gesture_teleop.protocol.freshness import COUNTER_MODULUS, E2EReceiver
 from gesture_teleop.protocol.messages import (
     MAX_HAND_CHANNELS,
+    REJECT_FIELDS,
     ArmMode,
     ArmTarget,
     BaseVelocity,
@@ -76,7 +77,7 @@ from gesture_teleop.protocol.messages import (
     TeleopMode,
     WatchdogState,
 )
-from gesture_teleop.protocol.validation import check_message, enum_member
+from gesture_teleop.protocol.validation import ROBOT_AGE_S, check_message, enum_member
 
 DBC_PATH = Path(__file__).resolve().with_name("teleop.dbc")
 FRAME_LENGTH = 8
@@ -95,7 +96,7 @@ FRAME_NAMES: dict[type, tuple[str, ...]] = {
     HandJoints: ("HAND_JOINTS_0", "HAND_JOINTS_1", "HAND_JOINTS_2"),
     ModeState: ("MODE_STATE",),
     RobotState: tuple(f"ROBOT_STATE_{i}" for i in range(12)),
-    Heartbeat: ("HEARTBEAT_0", "HEARTBEAT_1", "HEARTBEAT_2"),
+    Heartbeat: tuple(f"HEARTBEAT_{i}" for i in range(7)),
 }
 HAND_SIGNALS = ("Thumb", "Index", "Middle", "Ring", "Little", "WristPitch", "WristYaw")
 REJECT_SIGNALS = {
@@ -108,6 +109,8 @@ REJECT_SIGNALS = {
     "not_holder": "RejNotHolder",
     "awaiting_zero": "RejAwaitingZero",
 }
+# the same counters as the daemon's Heartbeat relays them (HEARTBEAT_4..6)
+HEARTBEAT_REJECT_SIGNALS = {name: f"Robot{signal}" for name, signal in REJECT_SIGNALS.items()}
 
 
 def _saturate(value: int, bits: int) -> int:
@@ -224,7 +227,32 @@ def _enc_heartbeat(m: Heartbeat) -> list[Signals]:
             "DroppedFrames": _saturate(m.dropped_frames, 24),
             "Errors": _saturate(m.errors, 24),
         },
+        {
+            "RobotHeard": int(m.robot_heard),
+            "RobotEStop": int(m.robot_estop),
+            "HoldsLease": int(m.holds_lease),
+            "TaskSuccess": int(m.task_success),
+            "LeaseHolder": m.lease_holder & 0xFFFF,  # CAN sessions are 16 bits
+            "RobotAge": min(m.robot_age_s, ROBOT_AGE_S[1]),
+            "RobotWatchdog": int(m.robot_watchdog),
+        },
+        *_enc_rejected(m.robot_rejected, HEARTBEAT_REJECT_SIGNALS, (3, 3, 2)),
     ]
+
+
+def _enc_rejected(
+    r: RejectCounters, signals: dict[str, str], per_frame: Sequence[int]
+) -> list[Signals]:
+    """The 8 counters, 16 bits each (saturating), `per_frame` of them to a frame."""
+    values: list[tuple[str, float]] = [
+        (signals[name], _saturate(getattr(r, name), 16)) for name in REJECT_FIELDS
+    ]
+    frames: list[Signals] = []
+    start = 0
+    for n in per_frame:
+        frames.append(dict(values[start : start + n]))
+        start += n
+    return frames
 
 
 # --- signals -> semantic (header fields passed in) ------------------------------
@@ -336,7 +364,8 @@ def _dec_robot_state(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int)
 
 
 def _dec_heartbeat(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -> Heartbeat:
-    a, b, c = f
+    a, b, c, d = f[:4]
+    rejected: Signals = {**f[4], **f[5], **f[6]}
     return Heartbeat(
         state=enum_member(DaemonState, a["State"]),
         profile=enum_member(ProfileId, a["Profile"]),
@@ -353,6 +382,16 @@ def _dec_heartbeat(f: Sequence[Signals], valid: bool, seq: int, stamp_us: int) -
         link=enum_member(LinkStatus, a["Link"]),
         keyed=bool(a["Keyed"]),
         model_variant=enum_member(ModelVariant, a["ModelVariant"]),
+        robot_heard=bool(d["RobotHeard"]),
+        robot_age_s=float(d["RobotAge"]),
+        robot_watchdog=enum_member(WatchdogState, d["RobotWatchdog"]),
+        robot_estop=bool(d["RobotEStop"]),
+        lease_holder=int(d["LeaseHolder"]),
+        holds_lease=bool(d["HoldsLease"]),
+        task_success=bool(d["TaskSuccess"]),
+        robot_rejected=RejectCounters(
+            **{k: int(rejected[v]) for k, v in HEARTBEAT_REJECT_SIGNALS.items()}
+        ),
         valid=valid,
         seq=seq,
         stamp_us=stamp_us,
@@ -638,6 +677,9 @@ class _Stream:
 SESSIONS_KEPT = 64  # senders whose E2E counters are remembered (least recently heard out)
 
 
+SETS_IN_PROGRESS = 4  # per message type: sets whose first frame arrived, not yet complete
+
+
 class CanReceiver:
     """Receive side: frame-set reassembly per message type, E2E counters per sender.
 
@@ -646,11 +688,17 @@ class CanReceiver:
     `commit(completed, session)` (called once the cycle's authenticator verified, so the
     sender is known) checks and advances that sender's E2E counter and returns the
     message; its seq is unwrapped from the 4-bit counter.
+
+    Up to SETS_IN_PROGRESS sets of one type are assembled side by side: a later frame
+    joins the set whose counter and next index it has and whose stamp its CRC is bound
+    to. So a replayed or foreign first frame that arrives in the middle of a real set
+    starts a set of its own instead of breaking the real one (the oldest set in progress
+    is given up when a fifth starts).
     """
 
     def __init__(self, codec: CanCodec | None = None) -> None:
         self.codec = codec or CanCodec()
-        self._pending: dict[type, _Pending] = {}
+        self._pending: dict[type, deque[_Pending]] = {}
         self._streams: OrderedDict[tuple[int, type], _Stream] = OrderedDict()
 
     def feed(self, frame_id: int, data: bytes, now_us: int | None = None) -> Completed | None:
@@ -658,31 +706,48 @@ class CanReceiver:
         if spec is None:
             raise UnknownType(f"unknown CAN id {frame_id:#x}")
         msg_type = spec.msg_type
-        pending = self._pending.get(msg_type)
-        if pending is None:
-            pending = self._pending[msg_type] = _Pending()
+        sets = self._pending.get(msg_type)
+        if sets is None:
+            sets = self._pending[msg_type] = deque(maxlen=SETS_IN_PROGRESS)
         if spec.index == 0:
             spec, signals = self.codec.decode_frame(frame_id, data)
+            pending = _Pending()
             pending.signals = [signals]
             pending.frames = [(frame_id, bytes(data))]
             pending.counter = int(signals["Counter"])
             pending.stamp = int(signals["Stamp"])
+            if spec.n_frames > 1:
+                sets.append(pending)
         else:
             if len(data) != FRAME_LENGTH:
                 raise Malformed(f"{spec.name}: {len(data)} bytes, not {FRAME_LENGTH}")
-            counter = data[1] & 0x0F
-            if pending.counter != counter or len(pending.signals) != spec.index:
-                raise StaleCounter(f"{spec.name}: counter {counter} does not continue a set")
-            spec, signals = self.codec.decode_frame(frame_id, data, pending.stamp)
+            pending, signals = self._continue(sets, spec, frame_id, data)
             pending.signals.append(signals)
             pending.frames.append((frame_id, bytes(data)))
         if len(pending.signals) < spec.n_frames:
             return None
-        done = Completed(
+        if spec.n_frames > 1:
+            sets.remove(pending)
+        return Completed(
             msg_type, pending.signals, pending.counter, pending.stamp, pending.frames, now_us
         )
-        self._pending[msg_type] = _Pending()
-        return done
+
+    def _continue(
+        self, sets: deque[_Pending], spec: FrameSpec, frame_id: int, data: bytes
+    ) -> tuple[_Pending, Signals]:
+        """The set in progress this later frame continues, and its signals."""
+        counter = data[1] & 0x0F
+        error: RejectedMessage | None = None
+        for pending in reversed(sets):  # the newest set first
+            if pending.counter != counter or len(pending.signals) != spec.index:
+                continue
+            try:
+                return pending, self.codec.decode_frame(frame_id, data, pending.stamp)[1]
+            except BadCrc as bad:  # bound to another set's stamp: try the next one
+                error = bad
+        if error is not None:
+            raise error
+        raise StaleCounter(f"{spec.name}: counter {counter} does not continue a set")
 
     def peek(self, done: Completed) -> Message:
         """The message of a completed set, without committing it (seq = the counter)."""

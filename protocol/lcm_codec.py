@@ -23,6 +23,7 @@ from gesture_teleop.protocol.authority import LCM_MAC_BYTES, Mac
 from gesture_teleop.protocol.channels import channel_name
 from gesture_teleop.protocol.errors import Malformed, UnknownType
 from gesture_teleop.protocol.messages import (
+    REJECT_FIELDS,
     ArmMode,
     ArmTarget,
     BaseVelocity,
@@ -109,6 +110,16 @@ def _enc_heartbeat(m: Heartbeat, w: lt.heartbeat_t) -> None:
     w.hands_tracked, w.camera_ok = m.hands_tracked, m.camera_ok
     w.dropped_frames, w.errors = m.dropped_frames, m.errors
     w.link, w.keyed, w.model_variant = int(m.link), m.keyed, int(m.model_variant)
+    w.robot_heard, w.robot_age_s = m.robot_heard, m.robot_age_s
+    w.robot_watchdog, w.robot_estop = int(m.robot_watchdog), m.robot_estop
+    w.lease_holder, w.holds_lease = m.lease_holder, m.holds_lease
+    w.task_success = m.task_success
+    _enc_rejected(m.robot_rejected, w.robot_rejected)
+
+
+def _enc_rejected(m: RejectCounters, w: lt.reject_counters_t) -> None:
+    for name in REJECT_FIELDS:
+        setattr(w, name, getattr(m, name))
 
 
 def _enc_robot_state(m: RobotState, w: lt.robot_state_t) -> None:
@@ -118,15 +129,7 @@ def _enc_robot_state(m: RobotState, w: lt.robot_state_t) -> None:
     w.gripper_opening, w.hand_positions = m.gripper_opening, m.hand_positions
     w.watchdog, w.estop_engaged = int(m.watchdog), m.estop_engaged
     w.ik_clamped, w.task_success = m.ik_clamped, m.task_success
-    r = w.rejected
-    r.bad_crc, r.stale_counter, r.wrong_type = (
-        m.rejected.bad_crc,
-        m.rejected.stale_counter,
-        m.rejected.wrong_type,
-    )
-    r.malformed, r.out_of_range = m.rejected.malformed, m.rejected.out_of_range
-    r.bad_mac, r.not_holder = m.rejected.bad_mac, m.rejected.not_holder
-    r.awaiting_zero = m.rejected.awaiting_zero
+    _enc_rejected(m.rejected, w.rejected)
     w.nonce, w.lease_holder = m.nonce, m.lease_holder
     w.awaiting_zero, w.keyed = m.awaiting_zero, m.keyed
 
@@ -189,12 +192,23 @@ def _dec_heartbeat(w: lt.heartbeat_t) -> Heartbeat:
         link=enum_member(LinkStatus, w.link),
         keyed=w.keyed,
         model_variant=enum_member(ModelVariant, w.model_variant),
+        robot_heard=w.robot_heard,
+        robot_age_s=w.robot_age_s,
+        robot_watchdog=enum_member(WatchdogState, w.robot_watchdog),
+        robot_estop=w.robot_estop,
+        lease_holder=w.lease_holder,
+        holds_lease=w.holds_lease,
+        task_success=w.task_success,
+        robot_rejected=_dec_rejected(w.robot_rejected),
         **_head(w),
     )
 
 
+def _dec_rejected(w: lt.reject_counters_t) -> RejectCounters:
+    return RejectCounters(**{name: getattr(w, name) for name in REJECT_FIELDS})
+
+
 def _dec_robot_state(w: lt.robot_state_t) -> RobotState:
-    r = w.rejected
     return RobotState(
         base_x=w.base_x,
         base_y=w.base_y,
@@ -209,16 +223,7 @@ def _dec_robot_state(w: lt.robot_state_t) -> RobotState:
         estop_engaged=w.estop_engaged,
         ik_clamped=w.ik_clamped,
         task_success=w.task_success,
-        rejected=RejectCounters(
-            bad_crc=r.bad_crc,
-            stale_counter=r.stale_counter,
-            wrong_type=r.wrong_type,
-            malformed=r.malformed,
-            out_of_range=r.out_of_range,
-            bad_mac=r.bad_mac,
-            not_holder=r.not_holder,
-            awaiting_zero=r.awaiting_zero,
-        ),
+        rejected=_dec_rejected(w.rejected),
         nonce=w.nonce,
         lease_holder=w.lease_holder,
         awaiting_zero=w.awaiting_zero,

@@ -25,7 +25,8 @@ from enum import IntEnum
 
 #: Wire protocol version: LCM fingerprints and the DBC's VERSION string change with it.
 #: 2: nonce, MAC, lease holder and authority counters (docs/PROTOCOL.md, "Authority").
-PROTOCOL_VERSION = 2
+#: 3: the Heartbeat carries the robot's state as the daemon sees it (robot_* fields).
+PROTOCOL_VERSION = 3
 
 MAX_ARM_JOINTS = 7
 HAND_CHANNELS = ("thumb", "index", "middle", "ring", "little", "wrist_pitch", "wrist_yaw")
@@ -220,9 +221,24 @@ class Heartbeat:
     link: LinkStatus = LinkStatus.NO_ROBOT  # the command authority as this daemon sees it
     keyed: bool = False  # the daemon signs with a configured key (False: integrity only)
     model_variant: ModelVariant = ModelVariant.UNKNOWN
+    # The robot as this daemon sees it (its latest RobotState, daemon/robotlink.py). Until a
+    # RobotState was heard (robot_heard False) these keep their defaults and say nothing.
+    robot_heard: bool = False  # a RobotState arrived at least once
+    robot_age_s: float = 0.0  # since the latest RobotState (saturates at 600 s)
+    robot_watchdog: WatchdogState = WatchdogState.NEVER_COMMANDED
+    robot_estop: bool = False  # the robot's e-stop is latched
+    lease_holder: int = 0  # session holding the robot's control lease, 0 nobody
+    holds_lease: bool = False  # this daemon's session holds it
+    task_success: bool = False  # the robot's task check
+    robot_rejected: RejectCounters = field(default_factory=lambda: RejectCounters())
     valid: bool = True
     seq: int = 0
     stamp_us: int = 0
+
+    @property
+    def robot_silent(self) -> bool:
+        """A robot was heard but nothing recent: the daemon sends holds only."""
+        return self.robot_heard and self.link is LinkStatus.NO_ROBOT
 
 
 @dataclass(frozen=True, slots=True)

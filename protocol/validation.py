@@ -32,6 +32,7 @@ from gesture_teleop.protocol.messages import (
     ModelVariant,
     ModeState,
     ProfileId,
+    RejectCounters,
     RobotState,
     TeleopMode,
     WatchdogState,
@@ -52,6 +53,7 @@ ODOMETRY = (-8000.0, 8000.0)  # m
 YAW = (-3.2, 3.2)  # rad
 FPS = (0.0, 200.0)
 DURATION_MS = (0.0, 400.0)
+ROBOT_AGE_S = (0.0, 600.0)  # Heartbeat.robot_age_s: since the latest RobotState (saturates)
 HAND_CHANNEL_RANGES = (UNIT,) * 5 + (JOINT,) * 2  # 5 finger closures, 2 wrist angles
 SUBSYSTEM_BITS = (0, 63)
 HOVER_BUTTON = (-1, 15)
@@ -182,6 +184,19 @@ def _heartbeat(m: Heartbeat) -> None:
     check_enum("link", m.link, LinkStatus)
     check_bool("keyed", m.keyed)
     check_enum("model_variant", m.model_variant, ModelVariant)
+    for name in ("robot_heard", "robot_estop", "holds_lease", "task_success"):
+        check_bool(name, getattr(m, name))
+    check_real("robot_age_s", m.robot_age_s, ROBOT_AGE_S)
+    check_enum("robot_watchdog", m.robot_watchdog, WatchdogState)
+    check_int("lease_holder", m.lease_holder, *SESSION)
+    _rejected("robot_rejected", m.robot_rejected)
+
+
+def _rejected(name: str, counters: RejectCounters) -> None:
+    if counters.__class__ is not RejectCounters:
+        raise OutOfRange(f"{name}={counters!r} is not a RejectCounters")
+    for field in REJECT_FIELDS:
+        check_int(f"{name}.{field}", getattr(counters, field), 0, INT64_MAX)
 
 
 def _robot_state(m: RobotState) -> None:
@@ -197,8 +212,7 @@ def _robot_state(m: RobotState) -> None:
     check_enum("watchdog", m.watchdog, WatchdogState)
     for name in ("estop_engaged", "ik_clamped", "task_success", "awaiting_zero", "keyed"):
         check_bool(name, getattr(m, name))
-    for name in REJECT_FIELDS:
-        check_int(f"rejected.{name}", getattr(m.rejected, name), 0, INT64_MAX)
+    _rejected("rejected", m.rejected)
     check_int("nonce", m.nonce, *NONCE)
     check_int("lease_holder", m.lease_holder, *SESSION)
 

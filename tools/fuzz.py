@@ -131,7 +131,12 @@ def can_cases(
             # an authenticator is refused: its frames are gone (bad_mac) or, replayed with
             # them, its cycle counter was used (stale_counter); a data frame waits,
             # unapplied, for an authenticator that never covers it (or is an orphan part)
-            expected = ("bad_mac", "stale_counter") if frame_id in auth_ids else HELD_OR_ORPHAN
+            # (or, meeting a set in progress with its counter, fails that set's stamp binding)
+            expected = (
+                ("bad_mac", "stale_counter")
+                if frame_id in auth_ids
+                else _unless_orphan(codec, frame_id, HELD)
+            )
             yield kind, frame_id, good, expected
         elif kind == "mac":  # an authenticator with one MAC bit flipped and a good CRC
             if frame_id not in auth_ids:

@@ -11,11 +11,11 @@ import gesture_teleop.protocol.lcmtypes
 
 class heartbeat_t(object):
 
-    __slots__ = ["header", "state", "profile", "mode", "fps", "latency_ms", "track_ms", "classify_ms", "policy_ms", "hands_tracked", "camera_ok", "dropped_frames", "errors", "link", "keyed", "model_variant"]
+    __slots__ = ["header", "state", "profile", "mode", "fps", "latency_ms", "track_ms", "classify_ms", "policy_ms", "hands_tracked", "camera_ok", "dropped_frames", "errors", "link", "keyed", "model_variant", "robot_heard", "robot_age_s", "robot_watchdog", "robot_estop", "lease_holder", "holds_lease", "task_success", "robot_rejected"]
 
-    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "int8_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "int8_t", "boolean", "int64_t", "int64_t", "int8_t", "boolean", "int8_t"]
+    __typenames__ = ["gesture_teleop.protocol.lcmtypes.header_t", "int8_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "int8_t", "boolean", "int64_t", "int64_t", "int8_t", "boolean", "int8_t", "boolean", "double", "int8_t", "boolean", "int64_t", "boolean", "boolean", "gesture_teleop.protocol.lcmtypes.reject_counters_t"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.header = gesture_teleop.protocol.lcmtypes.header_t()
@@ -74,6 +74,55 @@ class heartbeat_t(object):
         LCM Type: int8_t
         """
 
+        self.robot_heard = False
+        """
+        ModelVariant
+        the robot as this daemon sees it (its latest RobotState); defaults until robot_heard
+        LCM Type: boolean
+        """
+
+        self.robot_age_s = 0.0
+        """
+        a RobotState arrived at least once
+        LCM Type: double
+        """
+
+        self.robot_watchdog = 0
+        """
+        since the latest RobotState, s (saturates at 600)
+        LCM Type: int8_t
+        """
+
+        self.robot_estop = False
+        """
+        WatchdogState
+        LCM Type: boolean
+        """
+
+        self.lease_holder = 0
+        """
+        the robot's e-stop is latched
+        LCM Type: int64_t
+        """
+
+        self.holds_lease = False
+        """
+        session holding the robot's control lease, 0 nobody
+        LCM Type: boolean
+        """
+
+        self.task_success = False
+        """
+        this daemon's session holds it
+        LCM Type: boolean
+        """
+
+        self.robot_rejected = gesture_teleop.protocol.lcmtypes.reject_counters_t()
+        """
+        the robot's task check
+        LCM Type: gesture_teleop.protocol.lcmtypes.reject_counters_t
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -84,7 +133,9 @@ class heartbeat_t(object):
     def _encode_one(self, buf):
         assert self.header._get_packed_fingerprint() == gesture_teleop.protocol.lcmtypes.header_t._get_packed_fingerprint()
         self.header._encode_one(buf)
-        buf.write(struct.pack(">bbbdddddbbqqbbb", self.state, self.profile, self.mode, self.fps, self.latency_ms, self.track_ms, self.classify_ms, self.policy_ms, self.hands_tracked, self.camera_ok, self.dropped_frames, self.errors, self.link, self.keyed, self.model_variant))
+        buf.write(struct.pack(">bbbdddddbbqqbbbbdbbqbb", self.state, self.profile, self.mode, self.fps, self.latency_ms, self.track_ms, self.classify_ms, self.policy_ms, self.hands_tracked, self.camera_ok, self.dropped_frames, self.errors, self.link, self.keyed, self.model_variant, self.robot_heard, self.robot_age_s, self.robot_watchdog, self.robot_estop, self.lease_holder, self.holds_lease, self.task_success))
+        assert self.robot_rejected._get_packed_fingerprint() == gesture_teleop.protocol.lcmtypes.reject_counters_t._get_packed_fingerprint()
+        self.robot_rejected._encode_one(buf)
 
     @staticmethod
     def decode(data: bytes):
@@ -105,13 +156,20 @@ class heartbeat_t(object):
         self.dropped_frames, self.errors, self.link = struct.unpack(">qqb", buf.read(17))
         self.keyed = bool(struct.unpack('b', buf.read(1))[0])
         self.model_variant = struct.unpack(">b", buf.read(1))[0]
+        self.robot_heard = bool(struct.unpack('b', buf.read(1))[0])
+        self.robot_age_s, self.robot_watchdog = struct.unpack(">db", buf.read(9))
+        self.robot_estop = bool(struct.unpack('b', buf.read(1))[0])
+        self.lease_holder = struct.unpack(">q", buf.read(8))[0]
+        self.holds_lease = bool(struct.unpack('b', buf.read(1))[0])
+        self.task_success = bool(struct.unpack('b', buf.read(1))[0])
+        self.robot_rejected = gesture_teleop.protocol.lcmtypes.reject_counters_t._decode_one(buf)
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if heartbeat_t in parents: return 0
         newparents = parents + [heartbeat_t]
-        tmphash = (0x11668b0dc45b7e1a+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
+        tmphash = (0x3225f044f55d5d25+ gesture_teleop.protocol.lcmtypes.header_t._get_hash_recursive(newparents)+ gesture_teleop.protocol.lcmtypes.reject_counters_t._get_hash_recursive(newparents)) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

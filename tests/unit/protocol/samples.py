@@ -13,6 +13,7 @@ from pathlib import Path
 from gesture_teleop.protocol import validation as v
 from gesture_teleop.protocol.messages import (
     MAX_STATE_JOINTS,
+    REJECT_FIELDS,
     ArmMode,
     ArmTarget,
     BaseVelocity,
@@ -86,6 +87,14 @@ def golden_messages() -> dict[str, object]:
             link=LinkStatus.HOLDER,
             keyed=True,
             model_variant=ModelVariant.LITE,
+            robot_heard=True,
+            robot_age_s=0.25,
+            robot_watchdog=WatchdogState.TRIPPED,
+            robot_estop=True,
+            lease_holder=GOLDEN_CAN_SESSION,
+            holds_lease=True,
+            task_success=True,
+            robot_rejected=RejectCounters(*range(8, 0, -1)),  # bad_crc=8 .. awaiting_zero=1
             **h,
         ),
         "robot_state": RobotState(
@@ -183,6 +192,16 @@ STRATEGIES = {
         link=st.sampled_from(LinkStatus),
         keyed=st.booleans(),
         model_variant=st.sampled_from(ModelVariant),
+        robot_heard=st.booleans(),
+        robot_age_s=_real(v.ROBOT_AGE_S),
+        robot_watchdog=st.sampled_from(WatchdogState),
+        robot_estop=st.booleans(),
+        lease_holder=st.integers(0, 65535),  # what CAN carries (16-bit sessions)
+        holds_lease=st.booleans(),
+        task_success=st.booleans(),
+        robot_rejected=st.builds(
+            RejectCounters, **{name: st.integers(0, 65535) for name in REJECT_FIELDS}
+        ),
         **HEADER,
     ),
     RobotState: st.builds(

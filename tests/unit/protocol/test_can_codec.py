@@ -24,6 +24,7 @@ from gesture_teleop.protocol.errors import (
     BadMac,
     Malformed,
     OutOfRange,
+    RejectedMessage,
     StaleCounter,
     UnknownType,
 )
@@ -34,8 +35,11 @@ from gesture_teleop.protocol.messages import (
     Gripper,
     RejectCounters,
     RobotState,
+    WatchdogState,
 )
+from gesture_teleop.protocol.validation import check_message
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from tests.unit.protocol.samples import (
     GOLDEN_CAN,
@@ -135,6 +139,13 @@ def test_plain_cantools_decodes_our_frames(msg_type: type) -> None:
     if msg_type.__name__ == "RobotState":
         assert values["ROBOT_STATE_1.BaseX"] == pytest.approx(1.234)
         assert values["ROBOT_STATE_8.RejWrongType"] == 3
+    if msg_type.__name__ == "Heartbeat":  # the robot as the daemon sees it
+        assert values["HEARTBEAT_3.RobotEStop"] == 1 and values["HEARTBEAT_3.HoldsLease"] == 1
+        assert values["HEARTBEAT_3.LeaseHolder"] == GOLDEN_CAN_SESSION
+        assert values["HEARTBEAT_3.RobotWatchdog"] == 1  # TRIPPED
+        assert values["HEARTBEAT_3.RobotAge"] == pytest.approx(0.25)
+        assert values["HEARTBEAT_4.RobotRejBadCrc"] == 8
+        assert values["HEARTBEAT_6.RobotRejAwaitingZero"] == 1
 
 
 def test_crc_matches_cantools_profile2() -> None:
@@ -324,3 +335,94 @@ def test_signed_golden_cycles_verify_with_the_key_only() -> None:
             ((decoded, origin),) = rx.feed(*frames[-1]).messages
             assert type(decoded) is type(msg) and origin.nonce == GOLDEN_NONCE
             assert origin.session == GOLDEN_CAN_SESSION
+
+
+def test_the_heartbeats_robot_fields_go_through_an_authenticated_cycle() -> None:
+    """The 7 heartbeat frames ride one cycle: CRC, set binding, MAC and E2E counter as any
+    other message; a counter beyond 16 bits saturates, the rest arrive as sent."""
+    key = bytes(range(32))
+    beat = dataclasses.replace(
+        golden_messages()["heartbeat"],
+        robot_rejected=RejectCounters(bad_mac=70_000, not_holder=9),
+    )
+    frames = _cycle([beat], mac=Mac(key), nonce=GOLDEN_NONCE)
+    assert len(frames) == 7 + 1
+    rx = CycleReceiver(CODEC, Mac(key), nonces=lambda: [GOLDEN_NONCE])
+    results = [rx.feed(f, d) for f, d in frames]
+    assert all(not r.messages for r in results[:-1])
+    ((got, origin),) = results[-1].messages
+    assert origin.authentic
+    assert got.robot_heard and got.robot_estop and got.holds_lease and got.task_success
+    assert got.lease_holder == GOLDEN_CAN_SESSION and got.robot_age_s == pytest.approx(0.25)
+    assert got.robot_watchdog == beat.robot_watchdog
+    assert got.robot_rejected == RejectCounters(bad_mac=65535, not_holder=9)
+    # the next heartbeat with its robot frame forged (e-stop off) under a good CRC: the
+    # set completes, but the authenticator does not verify, so nothing is applied
+    later = dataclasses.replace(beat, seq=beat.seq + 1)
+    again = _cycle([later], mac=Mac(key), nonce=GOLDEN_NONCE, counter=1)
+    again[3] = (again[3][0], _recrc(again, 3, again[3][1][1] & ~0x20, 1))
+    assert not CODEC.decode(again[:-1], now_us=later.stamp_us).robot_estop
+    assert all(not rx.feed(f, d).messages for f, d in again[:-1])
+    with pytest.raises(BadMac):
+        rx.feed(*again[-1])
+
+
+def _recrc(frames: list[tuple[int, bytes]], index: int, value: int, at: int) -> bytes:
+    """Frame `index` of a set with byte `at` set to `value` and a CRC that matches."""
+    data = bytearray(frames[index][1])
+    data[at] = value & 0xFF
+    stamp = int(CODEC.by_id[frames[0][0]].decode(frames[0][1])["Stamp"])
+    data[0] = crc8h2f_profile2(data, CODEC.by_id[frames[index][0]].set_data_id(stamp))
+    return bytes(data)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from((3, 4, 5, 6)), st.binary(min_size=7, max_size=7))
+def test_fuzzed_robot_frames_of_the_heartbeat_decode_in_range_or_are_refused(
+    index: int, payload: bytes
+) -> None:
+    """Random bits in a robot frame of the heartbeat (with a CRC that matches): either a
+    message whose every field is within its stated range, or a RejectedMessage."""
+    beat = golden_messages()["heartbeat"]
+    frames = CODEC.encode(beat)
+    for at, value in enumerate(payload, start=1):
+        if at == 1:  # keep the counter (bits 8..11), fuzz bits 12..15
+            value = (frames[index][1][1] & 0x0F) | (value & 0xF0)
+        frames[index] = (frames[index][0], _recrc(frames, index, value, at))
+    try:
+        got = CODEC.decode(frames, now_us=beat.stamp_us)
+    except RejectedMessage:
+        return
+    check_message(got)  # raises if a decoded field left its range
+    assert got.robot_watchdog in WatchdogState and 0 <= got.robot_age_s <= 600
+
+
+def test_an_out_of_range_robot_watchdog_or_age_is_refused() -> None:
+    beat = golden_messages()["heartbeat"]
+    frames = CODEC.encode(beat)
+    frame_id, data = frames[3]
+    message = DB.get_message_by_frame_id(frame_id)
+    stamp = CODEC.by_id[frames[0][0]].decode(frames[0][1])["Stamp"]
+    for signal, raw in (("RobotWatchdog", 3), ("RobotAge", 650.0)):
+        values = message.decode(data, decode_choices=False)
+        values[signal] = raw
+        forged = bytearray(message.encode(values, strict=False))
+        forged[0] = crc8h2f_profile2(forged, CODEC.by_id[frame_id].set_data_id(int(stamp)))
+        with pytest.raises(OutOfRange):
+            CODEC.decode([*frames[:3], (frame_id, bytes(forged)), *frames[4:]])
+
+
+def test_a_replayed_first_frame_inside_a_set_does_not_break_it() -> None:
+    """A replayed HEARTBEAT_0 (another counter and stamp) arriving in the middle of a
+    real heartbeat starts a set of its own: the real one still completes, the replay never."""
+    receiver = CanReceiver(CODEC)
+    old = golden_messages()["heartbeat"]
+    new = dataclasses.replace(old, seq=old.seq + 5, stamp_us=old.stamp_us + 500_000)
+    old_frames, new_frames = CODEC.encode(old), CODEC.encode(new)
+    out = [receiver.feed(*frame) for frame in new_frames[:3]]
+    assert receiver.feed(*old_frames[0]) is None  # the replay, mid-set
+    out += [receiver.feed(*frame) for frame in new_frames[3:]]
+    assert out[:-1] == [None] * 6 and out[-1] is not None and out[-1].frames == new_frames
+    assert receiver.commit(out[-1]).robot_estop
+    with pytest.raises(StaleCounter):  # the replayed set cannot be completed from the new one
+        receiver.feed(*new_frames[1])

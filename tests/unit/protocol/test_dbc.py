@@ -29,6 +29,7 @@ EXPECTED_RANGES = {
     "TrackMs": v.DURATION_MS,
     "ClassifyMs": v.DURATION_MS,
     "PolicyMs": v.DURATION_MS,
+    "RobotAge": v.ROBOT_AGE_S,
     "JointMask": v.JOINT_MASK,
     "Subsystems": v.SUBSYSTEM_BITS,
     "Selected": v.SUBSYSTEM_BITS,

@@ -12,10 +12,19 @@ import pytest
 from gesture_teleop.protocol import lcmgen
 from gesture_teleop.protocol.authority import Mac
 from gesture_teleop.protocol.channels import channel_name
-from gesture_teleop.protocol.errors import Malformed, OutOfRange, UnknownType
+from gesture_teleop.protocol.errors import Malformed, OutOfRange, RejectedMessage, UnknownType
 from gesture_teleop.protocol.lcm_codec import BINDINGS, MAC_OFFSET, PAYLOAD_OFFSET, LcmCodec
-from gesture_teleop.protocol.messages import ALL_MESSAGE_TYPES, ArmTarget, BaseVelocity, Gripper
+from gesture_teleop.protocol.messages import (
+    ALL_MESSAGE_TYPES,
+    ArmTarget,
+    BaseVelocity,
+    Gripper,
+    Heartbeat,
+    RejectCounters,
+)
+from gesture_teleop.protocol.validation import check_message
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from tests.unit.protocol.samples import (
     GOLDEN_KEY,
@@ -162,3 +171,56 @@ def test_signed_golden_vectors_verify_with_the_key_only() -> None:
         assert frame.session == GOLDEN_SESSION
         channel = channel_name(type(msg))
         assert keyed.verify(frame, channel) and not unkeyed.verify(frame, channel)
+
+
+# heartbeat_t ends with the robot section: robot_heard (1), robot_age_s (8), robot_watchdog
+# (1), robot_estop (1), lease_holder (8), holds_lease (1), task_success (1), 8 counters (64)
+ROBOT_SECTION = 1 + 8 + 1 + 1 + 8 + 1 + 1 + 8 * 8
+
+
+def _heartbeat_wire():
+    wire = BINDINGS[Heartbeat].wire_type()
+    BINDINGS[Heartbeat].encode(golden_messages()["heartbeat"], wire)
+    wire.header.mac = bytes(16)
+    return wire
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("robot_age_s", math.nan),
+        ("robot_age_s", math.inf),
+        ("robot_age_s", -0.5),
+        ("robot_age_s", 601.0),
+        ("robot_watchdog", 3),
+        ("lease_holder", -1),
+    ],
+)
+def test_a_heartbeat_with_a_bad_robot_field_is_refused(field: str, value: float) -> None:
+    wire = _heartbeat_wire()
+    setattr(wire, field, value)
+    with pytest.raises(OutOfRange):
+        CODEC.decode(wire.encode())
+    with pytest.raises(OutOfRange):  # and the encoder never sends one
+        CODEC.encode(dataclasses.replace(golden_messages()["heartbeat"], **{field: value}))
+
+
+def test_a_negative_robot_reject_counter_is_refused() -> None:
+    wire = _heartbeat_wire()
+    wire.robot_rejected.bad_mac = -3
+    with pytest.raises(OutOfRange):
+        CODEC.decode(wire.encode())
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.binary(min_size=ROBOT_SECTION, max_size=ROBOT_SECTION))
+def test_fuzzed_robot_section_of_a_heartbeat_decodes_in_range_or_is_refused(
+    section: bytes,
+) -> None:
+    good = CODEC.encode(golden_messages()["heartbeat"])
+    try:
+        msg, _ = CODEC.decode(good[:-ROBOT_SECTION] + section)
+    except RejectedMessage:
+        return
+    check_message(msg)  # every field within its stated range
+    assert isinstance(msg.robot_rejected, RejectCounters)
