@@ -7,10 +7,12 @@
 * **End**, checked in this order at every recorded frame (the frame is part of it):
   the scene's success check fires (success); the e-stop engages (failure, ``estop``);
   the episode is ``timeout_s`` long (failure, ``timeout``); the operator's end gesture
-  (failure unless the task succeeded): no ACTIVE ModeState for ``idle_end_s``. Every
-  profile's "stop driving" (husky/kinova: hands down or released; stretch: two open palms,
-  which quits to the menu) reaches the robot as ModeState leaving ACTIVE, and so does a
-  daemon that exits or dies (its ModeStates stop).
+  (failure unless the task succeeded, ``operator``). The end gesture is a return to the
+  menu, at once: a MENU ModeState (stretch: two open palms quit to the menu; every way
+  out of a stretch drive, a stop or a lease change too, disengages the policy back to it,
+  so driving again needs the menu's continue), or no ACTIVE ModeState for ``idle_end_s``
+  (husky/kinova: hands down or the clutch released, which a re-engagement within
+  ``idle_end_s`` continues; and a daemon that exits or dies, whose ModeStates stop).
 * After an end the recorder re-arms once the operator has disengaged (a ModeState that is
   not ACTIVE, or none for ``idle_end_s``): holding a gesture through the end of one
   episode does not start the next.
@@ -70,6 +72,7 @@ class EpisodeTracker:
         self.started_at = 0.0
         self.last_engaged_at = -math.inf
         self._engaged_now = False
+        self._menu = False  # a MENU ModeState arrived since the episode started
 
     def on_mode(self, mode: ModeState, t: float) -> None:
         """A ModeState the robot accepted, at sim time t."""
@@ -78,6 +81,8 @@ class EpisodeTracker:
         self._engaged_now = engaged(mode)
         if self._engaged_now:
             self.last_engaged_at = t
+        elif mode.mode == TeleopMode.MENU and self.running:
+            self._menu = True
         elif not self.running:
             self.armed = True
 
@@ -94,6 +99,7 @@ class EpisodeTracker:
             if success or estop:
                 return Decision(record=False)
             self.running, self.armed, self.started_at = True, False, t
+            self._menu = False
             return Decision(record=True, started=True)
         reason = None
         if success:
@@ -102,7 +108,7 @@ class EpisodeTracker:
             reason = EndReason.ESTOP
         elif t - self.started_at >= self.rules.timeout_s - 1e-9:
             reason = EndReason.TIMEOUT
-        elif self._idle(t):
+        elif self._menu or self._idle(t):
             reason = EndReason.OPERATOR
         if reason is not None:
             self.running = False

@@ -107,6 +107,54 @@ def lease_free(records) -> bool:
     return bool(states) and states[-1]["lease_holder"] == 0
 
 
+# The robot's state as the daemon's Heartbeat relays it: (RobotState field, Heartbeat field)
+RELAYED = (
+    ("estop_engaged", "robot_estop"),
+    ("lease_holder", "lease_holder"),
+    ("watchdog", "robot_watchdog"),
+)
+FOLLOW_S = 1.0  # heartbeats at 5 Hz, states at 50 Hz: slack for a loaded machine
+
+
+def heartbeats_follow_the_robot(records, since: float, until: float) -> list[tuple]:
+    """The daemon's Heartbeat, decoded from the bus as any listener would, says what the
+    robot says (e-stop, lease holder, watchdog): each heartbeat with the robot heard shows
+    a state the robot reported in the FOLLOW_S before it, and each state the robot held
+    for FOLLOW_S shows in a heartbeat meanwhile. Returns the relayed states, in order."""
+    states = [s for s in states_of(records) if since - FOLLOW_S < s["recv_wall"] < until]
+    beats = [
+        b
+        for b in of_type(records, "Heartbeat")
+        if since < b["recv_wall"] < until and b["robot_heard"] and b["link"] != "NO_ROBOT"
+    ]
+    assert states and beats, (len(states), len(beats))
+    for beat in beats:
+        shown = tuple(beat[h] for _, h in RELAYED)
+        recent = {
+            tuple(s[r] for r, _ in RELAYED)
+            for s in states
+            if beat["recv_wall"] - FOLLOW_S < s["recv_wall"] < beat["recv_wall"] + 0.05
+        }
+        assert shown in recent, (beat, recent)
+        assert beat["robot_age_s"] < FOLLOW_S, beat
+        assert beat["holds_lease"] == (beat["link"] in ("HOLDER", "AWAITING_ZERO")), beat
+    runs: list[list] = []  # [relayed state, first seen, last seen]
+    for s in states:
+        value = tuple(s[r] for r, _ in RELAYED)
+        if runs and runs[-1][0] == value:
+            runs[-1][2] = s["recv_wall"]
+        else:
+            runs.append([value, s["recv_wall"], s["recv_wall"]])
+    first_beat = beats[0]["recv_wall"]
+    for value, start, end in runs:
+        start = max(start, first_beat)  # a state from before the daemon spoke: from then on
+        if end - start >= FOLLOW_S:
+            shown = [b for b in beats if start <= b["recv_wall"] <= end + 0.05]
+            assert any(tuple(b[h] for _, h in RELAYED) == value for b in shown), value
+    relayed = [tuple(b[h] for _, h in RELAYED) for b in beats]
+    return [v for i, v in enumerate(relayed) if i == 0 or relayed[i - 1] != v]
+
+
 @pytest.mark.parametrize("chain", ["lcm", "can"], indirect=True)
 def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_nothing(
     chain: Chain, husky_arm_trace: Path
@@ -165,6 +213,10 @@ def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_not
     moved_to = joints_of(state_before(records, resumed_at), 5)
     assert np.allclose(moved_to, Q2, atol=0.02), moved_to
     assert np.max(np.abs(joints_of(engaged_end, 5) - moved_to)) > 0.5  # a stale target
+    # until it froze, the daemon's heartbeat said who held the lease: this daemon
+    relayed = heartbeats_follow_the_robot(records, daemon_at, stopped_at)
+    my_lease = {lease for estop, lease, watchdog in relayed if lease and watchdog == "OK"}
+    assert len(my_lease) == 1 and not any(estop for estop, _, _ in relayed), relayed
 
     # 4. it takes the lease back with holds (nothing moves), then engages again from Q2
     assert daemon.popen.wait(timeout=60) == 0, chain.logs()
@@ -194,6 +246,10 @@ def test_first_arm_command_is_the_measured_pose_and_a_lease_taken_back_moves_not
     assert np.max(steps[len(mine) - len(second) :]) <= allowed
     # the lease change in between is the measured pose, not a jump of the daemon's own
     assert np.max(np.abs(q[len(mine) - len(second)] - moved_to)) <= tolerance + REST_NOISE
+    # resumed, its heartbeat follows the robot again: the same session holds the lease
+    # (the other operator's, held while it was frozen, never shows as this daemon's)
+    after = heartbeats_follow_the_robot(records, resumed_at + FOLLOW_S, time.time())
+    assert {lease for _, lease, _ in after if lease} == my_lease, (after, my_lease)
 
 
 def fetch_status(chain: Chain, port: int) -> dict:
@@ -260,6 +316,24 @@ def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
     held = valid_arm(records, since=daemon_at)[-1]
     assert np.allclose(joints_of(held, 5), measured, atol=0.05)  # it holds the target in force
 
+    # the operator e-stops (SIGUSR1) and resets (SIGUSR2): the heartbeat shows the robot's
+    # e-stop latch come and go
+    def estop_shown(engaged: bool, after: float):
+        return lambda r: any(
+            b["robot_estop"] is engaged and b["recv_wall"] > after for b in of_type(r, "Heartbeat")
+        )
+
+    estop_at = time.time()
+    daemon.signal(signal.SIGUSR1)
+    chain.wait_for(bus, estop_shown(True, estop_at), 10, "the heartbeat's e-stop", [daemon])
+    reset_at = time.time()
+    daemon.signal(signal.SIGUSR2)
+    chain.wait_for(bus, estop_shown(False, reset_at), 10, "the e-stop reset", [daemon])
+    wait_status(
+        chain, port, lambda s: (s.get("robot_state") or {}).get("lease") == "this daemon",
+        10, "the daemon in control after the reset",
+    )  # fmt: skip
+
     # the robot falls silent: the page says so and the holds carry no target
     sim.signal(signal.SIGSTOP)
     frozen_at = time.time()
@@ -278,6 +352,15 @@ def test_the_operator_sees_the_robot_and_a_silent_robot_voids_the_held_target(
     silent = frozen_at + 0.9  # the link calls a robot silent after 0.8 s
     beats = [b for b in of_type(records, "Heartbeat") if silent < b["recv_wall"] < resumed_at]
     assert beats and all(b["link"] == "NO_ROBOT" for b in beats), beats
+    assert all(b["robot_heard"] and b["robot_age_s"] >= 0.8 for b in beats), beats
+    # before the silence the heartbeat followed the robot: this daemon's lease, the
+    # e-stop latched and released
+    relayed = heartbeats_follow_the_robot(records, daemon_at, frozen_at)
+    estops = [estop for estop, _, _ in relayed]
+    assert True in estops and estops.index(True) < len(estops) - 1 - estops[::-1].index(False)
+    assert {lease for _, lease, _ in relayed if lease} == {
+        s["lease_holder"] for s in states_of(records) if daemon_at < s["recv_wall"] < frozen_at
+    } - {0}, relayed
     during = [r for r in of_type(records, "ArmTarget") if silent < r["recv_wall"] < resumed_at]
     assert during, "the daemon sent no holds while the robot was silent"
     assert not any(r["valid"] for r in during), "a held target from before the silence"

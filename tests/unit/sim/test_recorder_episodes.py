@@ -64,12 +64,24 @@ def test_the_operator_letting_go_ends_it_after_idle_end_s_as_a_failure():
     assert ends[0][1] != EndReason.SUCCESS
 
 
-def test_stretch_two_palms_quit_to_the_menu_ends_it():
-    tracker = EpisodeTracker(EpisodeRules(idle_end_s=1.0))
+@pytest.mark.parametrize("idle_end_s", [1.0, 60.0])  # 60: the demo's (demo/recordings.py)
+def test_stretch_two_palms_quit_to_the_menu_ends_it_at_once(idle_end_s: float):
+    """The menu is the stretch's end: the episode ends on the first MENU ModeState, however
+    long --episode-end-idle is (a 60 s idle ended the demo's episode as `stopped`)."""
+    tracker = EpisodeTracker(EpisodeRules(idle_end_s=idle_end_s))
     stream = lambda t: STRETCH_ACTIVE if 1.0 <= t < 3.0 else MENU  # noqa: E731
     starts, ends = boundaries(run(tracker, stream, seconds=6))
-    assert len(starts) == 1 and ends[0][1] is EndReason.OPERATOR
-    assert ends[0][0] == pytest.approx(4.0 - DT, abs=DT)
+    assert starts == [pytest.approx(1.0, abs=DT)]
+    assert ends == [(pytest.approx(3.0, abs=DT), EndReason.OPERATOR)]
+    assert tracker.stop() is None  # nothing left running when the endpoint stops
+
+
+def test_back_from_the_menu_a_continue_starts_the_next_episode():
+    tracker = EpisodeTracker(EpisodeRules(idle_end_s=60.0))
+    stream = lambda t: STRETCH_ACTIVE if (1.0 <= t < 2.0 or t >= 4.0) else MENU  # noqa: E731
+    starts, ends = boundaries(run(tracker, stream, seconds=6))
+    assert starts == [pytest.approx(1.0, abs=DT), pytest.approx(4.0, abs=DT)]
+    assert ends == [(pytest.approx(2.0, abs=DT), EndReason.OPERATOR)]
 
 
 def test_a_daemon_that_stops_sending_ends_the_episode():
