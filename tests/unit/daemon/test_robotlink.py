@@ -88,6 +88,7 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert view.summary() == "robot=no robot heard (holds only)"
         assert robot_lines(view)[0][0] == "ROBOT: none heard yet (holds only)"
         assert robot_json(None) is None  # no link at all (enrolment)
+        assert beat(view) == Heartbeat()  # nothing heard: the robot fields say nothing
 
         robot.publish(
             RobotState(
@@ -110,6 +111,12 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert "robot: you have control" in body["lines"]
         assert "arm holds: no robot state yet" in body["lines"]
         assert "task: DONE  refused 4: not_holder=3 bad_mac=1" in body["lines"]
+        clock.t += 0.25
+        hb = beat(link.view())  # the heartbeat says the same, through the LCM encoding
+        assert hb.robot_heard and hb.holds_lease and hb.lease_holder == link.session
+        assert hb.robot_watchdog is WatchdogState.OK and not hb.robot_estop and hb.task_success
+        assert hb.robot_rejected == RejectCounters(not_holder=3, bad_mac=1)
+        assert hb.robot_age_s == pytest.approx(0.25) and not hb.robot_silent
 
         robot.publish(
             RobotState(seq=2, nonce=8, lease_holder=999, watchdog=WatchdogState.TRIPPED,
@@ -120,6 +127,9 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert lines[:1] == ["ANOTHER OPERATOR has control"]
         assert "watchdog TRIPPED  E-STOP ENGAGED" in lines
         assert "lease=another-operator" in link.view().summary()
+        hb = beat(link.view())
+        assert (hb.lease_holder, hb.holds_lease, hb.robot_estop) == (999, False, True)
+        assert hb.robot_watchdog is WatchdogState.TRIPPED and hb.link is LinkStatus.OTHER_OPERATOR
 
         clock.t += 2.0
         view = link.view()
@@ -127,6 +137,25 @@ def test_what_the_operator_is_told_about_the_robot() -> None:
         assert view.summary() == "robot=SILENT for 2.0 s (holds only)"
         assert robot_lines(view)[0][0] == "ROBOT SILENT for 2.0 s (holds only)"
         assert robot_json(view)["lease"] == ""  # not known while silent
+        hb = beat(view)
+        assert hb.robot_silent and hb.robot_age_s == pytest.approx(2.0)
+        clock.t += 3600.0
+        assert beat(link.view()).robot_age_s == 600.0  # saturates at the protocol's range
+
+
+def beat(view) -> Heartbeat:
+    """The daemon's Heartbeat for this link view, as a listener decodes it off LCM."""
+    from gesture_teleop.daemon.loop import Snapshot
+    from gesture_teleop.protocol.lcm_codec import LcmCodec
+    from gesture_teleop.protocol.messages import DaemonState, ProfileId, TeleopMode
+
+    snapshot = Snapshot(
+        DaemonState.STARTING, ProfileId.NONE, "", TeleopMode.IDLE, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0, False, 0, 0, link=view.status, robot=view,
+    )  # fmt: skip
+    msg, _ = LcmCodec().decode(LcmCodec().encode(snapshot.heartbeat()))
+    assert isinstance(msg, Heartbeat)
+    return msg
 
 
 def test_a_robot_with_another_key_is_not_heard() -> None:
