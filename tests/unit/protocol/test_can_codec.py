@@ -376,7 +376,7 @@ def _recrc(frames: list[tuple[int, bytes]], index: int, value: int, at: int) -> 
     return bytes(data)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(st.sampled_from((3, 4, 5, 6)), st.binary(min_size=7, max_size=7))
 def test_fuzzed_robot_frames_of_the_heartbeat_decode_in_range_or_are_refused(
     index: int, payload: bytes

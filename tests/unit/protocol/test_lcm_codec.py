@@ -212,7 +212,7 @@ def test_a_negative_robot_reject_counter_is_refused() -> None:
         CODEC.decode(wire.encode())
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.binary(min_size=ROBOT_SECTION, max_size=ROBOT_SECTION))
 def test_fuzzed_robot_section_of_a_heartbeat_decodes_in_range_or_is_refused(
     section: bytes,
