@@ -60,12 +60,22 @@ def summary(root: Path) -> dict:
     }
 
 
+# How each episode ended (sim_endpoint/recorder/episodes.py EndReason), in words
+ENDED_BY = {
+    "success": "the scene's success check",
+    "operator": "the operator's end gesture",
+    "timeout": "the episode timeout",
+    "estop": "the e-stop",
+    "stopped": "the endpoint stopping mid-episode",
+}
+
+
 def summary_line(root: Path) -> str:
     s = summary(root)
     parts = [
         f"episode {e['episode_index']}: {e['length']} frames, "
-        f"{'success' if e['success'] else 'failure'} ({e['end_reason']}), "
-        f"{e['dropped_frames']} dropped"
+        f"{'success' if e['success'] else 'failure'} ({e['end_reason']}: ended by "
+        f"{ENDED_BY.get(e['end_reason'], e['end_reason'])}), {e['dropped_frames']} dropped"
         for e in s["per_episode"]
     ]
     return (
