@@ -35,8 +35,8 @@ def message_from_dict(data: dict[str, Any]) -> M.Message:
         hint = hints[name]
         if isinstance(hint, type) and issubclass(hint, enum.Enum):
             value = hint[value] if isinstance(value, str) else hint(value)
-        elif dataclasses.is_dataclass(hint) and isinstance(value, dict):  # RejectCounters
-            value = hint(**value)
+        elif isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            value = hint(**value)  # a nested dataclass (RejectCounters)
         elif isinstance(value, list):
             value = tuple(value)
         kwargs[name] = value
