@@ -125,44 +125,98 @@ def _extra_v2(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.ndar
     ]
 
 
-def _hand_frame(p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 21, 2) points turned so that the wrist -> knuckles axis points up (image y
-    down), and that axis (N, 2) in the image. A rotation, never a reflection."""
-    axis = _unit(p2[:, _BASES].mean(axis=1))
-    ax, ay = axis[:, 0:1], axis[:, 1:2]
-    x, y = p2[..., 0], p2[..., 1]
-    return np.stack([-ay * x + ax * y, -ax * x - ay * y], axis=-1), axis
+# Version 3 in few numpy calls (it runs on every frame): every distance it uses is one row
+# of two gathers, and every unit vector one row of another. Each value is computed with
+# the same operations in the same order as the one-block-at-a-time form (the sum of
+# squares over x, y, then + z; the means and the bone sums in the same order), so the
+# features are bit for bit those of that form (kept as the reference in
+# tests/unit/classifier/test_gesture_features.py) and the shipped weights read them alike.
+_PALM = 21  # index of the palm centre appended to the 21 landmarks
+_CHORDS = _CHAINS[:, [3, 0]]  # (5, 2): base joint -> tip of each finger
+_STEPS = np.stack([_CHAINS[:, 1:], _CHAINS[:, :-1]], axis=-1).reshape(15, 2)  # along each
+_REACH = np.concatenate([_TIPS, [4]])
+_REACH_BASE = np.concatenate([_BASES, [2]])
+# (end, start) pairs whose distance v3 reads in 2D and 3D
+_PAIRS = np.concatenate(
+    [
+        _STEPS,  # 0:15 finger path segments
+        _CHORDS,  # 15:20 finger chords
+        [[4, _PALM]],  # 20 thumb tip to the palm centre
+        np.stack([_TIPS, np.full(4, 4)], axis=-1),  # 21:25 thumb tip to the fingertips
+        [[6, 4], [5, 4]],  # 25:27 thumb tip to index PIP, MCP (2D only)
+        np.stack([_REACH, np.zeros(5, int)], axis=-1),  # 27:32 reach from the wrist
+        np.stack([_REACH_BASE, np.zeros(5, int)], axis=-1),  # 32:37 base joints' reach
+        np.stack([_TIPS, np.full(4, _PALM)], axis=-1),  # 37:41 fingertips to the palm
+    ]
+)
+_PAIR_ENDS, _PAIR_STARTS = _PAIRS[:, 0].copy(), _PAIRS[:, 1].copy()
+_BONES = _DIGITS[:, 1:].copy(), _DIGITS[:, :-1].copy()  # (5, 4) ends and starts of bones
+_PALM_POINTS = np.array([0, 5, 9, 13, 17])
+_DIGIT_TIPS, _DIGIT_MIDS = _DIGITS[:, 4].copy(), _DIGITS[:, 2].copy()
+_add = np.add.reduce  # what .sum() and .mean() call, without their Python wrappers
 
 
-def _joint_cosines(p: np.ndarray) -> np.ndarray:
-    """(N, 15): cosine of the angle between consecutive bones at the three joints of
-    every digit (1 = straight; the sign of the bend is not used)."""
-    bones = _unit(np.diff(p[:, _DIGITS], axis=2))  # (N, 5, 4, D)
-    return (bones[:, :, :-1] * bones[:, :, 1:]).sum(axis=-1).reshape(len(p), -1)
+def _clip(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return np.minimum(np.maximum(a, lo), hi)  # what .clip() computes, without its wrapper
+
+
+def _lengths(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths of 3-vectors ``d`` (..., 3): in the image plane and in 3D."""
+    sq = d * d
+    s2 = sq[..., 0] + sq[..., 1]
+    return np.sqrt(s2), np.sqrt(s2 + sq[..., 2])
 
 
 def _features_v3(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.ndarray]:
     """Version 3 (p: normalised, mirrored, wrist at the origin)."""
-    p2 = p[:, :, :2]
     n = len(p)
-    q, axis = _hand_frame(p2)
-    digit_dirs = _unit(p2[:, _DIGITS[:, 4]] - p2[:, _DIGITS[:, 2]]).reshape(n, -1)
-    width = np.maximum(np.linalg.norm(q[:, 5] - q[:, 17], axis=-1), 1e-3)[:, None]
+    pp = np.concatenate([p, palm[:, None]], axis=1)  # (N, 22, 3)
+    n2, n3 = _lengths(pp[:, _PAIR_ENDS] - pp[:, _PAIR_STARTS])
+    p2 = p[:, :, :2]
+    # unit vectors in the image: the hand axis, wrist -> middle tip, each digit's direction
+    axis_v = _add(p2[:, _BASES], axis=1) / len(_BASES)
+    vecs = np.concatenate(
+        [axis_v[:, None], p2[:, 12:13], p2[:, _DIGIT_TIPS] - p2[:, _DIGIT_MIDS]], axis=1
+    )
+    units = vecs / np.maximum(np.sqrt(_add(vecs * vecs, axis=-1)), 1e-9)[..., None]
+    axis = units[:, 0]
+    ax, ay = axis[:, 0:1], axis[:, 1:2]
+    x, y = p2[..., 0], p2[..., 1]
+    # turned so that the wrist -> knuckles axis points up (image y down): a rotation
+    q = np.stack([-ay * x + ax * y, -ax * x - ay * y], axis=-1)
+    dq = q[:, 5] - q[:, 17]
+    width = np.maximum(np.sqrt(_add(dq * dq, axis=-1)), 1e-3)[:, None]
     thumb_in_palm = ((q[:, [4, 3]] - q[:, 5:6]) / width[:, :, None]).reshape(n, -1)
+    # bends: both readings of every bone from one set of differences
+    bones = pp[:, _BONES[0]] - pp[:, _BONES[1]]  # (N, 5, 4, 3)
+    b2, b3 = _lengths(bones)
+    u2 = bones[..., :2] / np.maximum(b2, 1e-9)[..., None]
+    u3 = bones / np.maximum(b3, 1e-9)[..., None]
+    cos2 = _add(u2[:, :, :-1] * u2[:, :, 1:], axis=-1).reshape(n, -1)
+    cos3 = _add(u3[:, :, :-1] * u3[:, :, 1:], axis=-1).reshape(n, -1)
+    path2, path3 = (
+        _add(n2[:, :15].reshape(n, 5, 3), axis=2),
+        _add(n3[:, :15].reshape(n, 5, 3), axis=2),
+    )
     return [
         q[:, 1:].reshape(n, -1),
         p[:, 1:, 2],
         axis,
-        _unit(p2[:, 12]),
-        digit_dirs,
-        _straightness(p2),
-        _straightness(p) * flag,
-        np.linalg.norm(p2[:, 4] - palm[:, :2], axis=-1)[:, None],
-        np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag,
-        *_extra_v2(p, flag, palm)[:6],
-        _joint_cosines(p2),
-        _joint_cosines(p) * flag,
-        thumb_in_palm.clip(-_THUMB_SPAN, _THUMB_SPAN),
+        units[:, 1],
+        units[:, 2:].reshape(n, -1),
+        n2[:, 15:20] / np.maximum(path2, 1e-9),
+        n3[:, 15:20] / np.maximum(path3, 1e-9) * flag,
+        n2[:, 20:21],
+        n3[:, 20:21] * flag,
+        n2[:, 21:25],
+        n3[:, 21:25] * flag,
+        n2[:, 25:27],
+        _clip(n2[:, 27:32] / np.maximum(n2[:, 32:37], 1e-6), 0.0, 3.0),
+        _clip(n3[:, 27:32] / np.maximum(n3[:, 32:37], 1e-6), 0.0, 3.0) * flag,
+        n2[:, 37:41],
+        cos2,
+        cos3 * flag,
+        _clip(thumb_in_palm, -_THUMB_SPAN, _THUMB_SPAN),
         flag,
     ]
 
@@ -182,6 +236,17 @@ def hand_features_batch(
         raise ValueError("landmarks contain NaN or inf")
     right = np.asarray(right, bool).reshape(-1)
     depth = np.asarray(has_depth, bool).reshape(-1)
+    if version >= 3:  # the same values in fewer numpy calls (see _features_v3)
+        p[:, :, 0] *= np.where(right, 1.0, -1.0)[:, None]
+        p -= p[:, :1]
+        sq = p[:, :, :2] * p[:, :, :2]
+        scale = np.sqrt(sq[..., 0] + sq[..., 1]).max(axis=1)
+        p /= np.maximum(scale, 1e-9)[:, None, None]
+        z = np.where(depth[:, None], p[:, :, 2], 0.0)
+        p[:, :, 2] = np.minimum(np.maximum(z, -_DEPTH_CLIP), _DEPTH_CLIP)
+        flag = depth.astype(np.float64)[:, None]
+        palm = np.add.reduce(p[:, _PALM_POINTS], axis=1) / len(_PALM_POINTS)
+        return np.concatenate(_features_v3(p, flag, palm), axis=1)
     p[~right, :, 0] *= -1.0
     p -= p[:, :1]
     scale = np.linalg.norm(p[:, :, :2], axis=-1).max(axis=1)
@@ -190,8 +255,6 @@ def hand_features_batch(
     p[:, :, 2] = p[:, :, 2].clip(-_DEPTH_CLIP, _DEPTH_CLIP)
     flag = depth.astype(np.float64)[:, None]
     palm = p[:, [0, 5, 9, 13, 17]].mean(axis=1)
-    if version >= 3:
-        return np.concatenate(_features_v3(p, flag, palm), axis=1)
     thumb_palm_2d = np.linalg.norm(p[:, 4, :2] - palm[:, :2], axis=-1)[:, None]
     thumb_palm_3d = np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag
     blocks = [

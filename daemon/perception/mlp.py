@@ -8,7 +8,7 @@ several of them. Training (Adam) lives in gesture_teleop.training.fit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import pairwise
 
 import numpy as np
@@ -83,7 +83,9 @@ class MLP:
 class Ensemble:
     """Several MLPs on the same features; the probabilities are averaged."""
 
-    members: list[MLP]
+    members: list[MLP]  # fixed once built (the stacked form below is made from them)
+    # (means, stds, weights, biases) with a leading member axis; None: layers that differ
+    _stack: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.members:
@@ -91,6 +93,15 @@ class Ensemble:
         shapes = {(m.n_in, m.n_out) for m in self.members}
         if len(shapes) != 1:
             raise ValueError(f"ensemble members disagree on their shapes: {sorted(shapes)}")
+        members = self.members
+        if len(members) > 1 and len({tuple(w.shape for w in m.weights) for m in members}) == 1:
+            layers = range(len(members[0].weights))
+            self._stack = (
+                np.stack([m.mean for m in members])[:, None],
+                np.stack([m.std for m in members])[:, None],
+                [np.stack([m.weights[i] for m in members]) for i in layers],
+                [np.stack([m.biases[i] for m in members])[:, None] for i in layers],
+            )
 
     @property
     def n_in(self) -> int:
@@ -102,7 +113,20 @@ class Ensemble:
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(x)
-        return sum(m.predict_proba(x) for m in self.members) / len(self.members)
+        stacked = self._stack
+        if stacked is None:
+            return sum(m.predict_proba(x) for m in self.members) / len(self.members)
+        # every member at once (it runs on every frame): a stacked matmul is one gemm per
+        # member, the same arithmetic as the member's own predict_proba, in fewer calls
+        means, stds, weights, biases = stacked
+        h = (np.asarray(x, np.float64)[None] - means) / stds
+        for w, b in zip(weights[:-1], biases[:-1], strict=True):
+            h = np.maximum(h @ w + b, 0.0)
+        probabilities = softmax(h @ weights[-1] + biases[-1])
+        total = 0
+        for member in probabilities:
+            total = total + member
+        return total / len(self.members)
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {"n_members": np.array(len(self.members))}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gesture_teleop.daemon.perception import features as feats
 from gesture_teleop.daemon.perception.features import (
     FEATURE_SIZE,
     FEATURE_SIZES,
@@ -139,3 +140,69 @@ def test_bad_input_is_rejected() -> None:
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         hand_features(bad, right=True)
+
+
+def _v3_block_by_block(points: np.ndarray, right: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Version 3 one block at a time, as it was defined (and the shipped weights trained):
+    the reference the per-frame form must equal bit for bit."""
+    unit = feats._unit
+    p = np.array(points, dtype=np.float64, copy=True)
+    p[~right, :, 0] *= -1.0
+    p -= p[:, :1]
+    p /= np.maximum(np.linalg.norm(p[:, :, :2], axis=-1).max(axis=1), 1e-9)[:, None, None]
+    p[~depth, :, 2] = 0.0
+    p[:, :, 2] = p[:, :, 2].clip(-2.0, 2.0)
+    flag = depth.astype(np.float64)[:, None]
+    palm = p[:, [0, 5, 9, 13, 17]].mean(axis=1)
+    p2, n = p[:, :, :2], len(p)
+    axis = unit(p2[:, [5, 9, 13, 17]].mean(axis=1))
+    ax, ay = axis[:, 0:1], axis[:, 1:2]
+    q = np.stack([-ay * p2[..., 0] + ax * p2[..., 1], -ax * p2[..., 0] - ay * p2[..., 1]], -1)
+    digits = feats._DIGITS
+
+    def cosines(points):
+        bones = unit(np.diff(points[:, digits], axis=2))
+        return (bones[:, :, :-1] * bones[:, :, 1:]).sum(axis=-1).reshape(n, -1)
+
+    width = np.maximum(np.linalg.norm(q[:, 5] - q[:, 17], axis=-1), 1e-3)[:, None]
+    blocks = [
+        q[:, 1:].reshape(n, -1),
+        p[:, 1:, 2],
+        axis,
+        unit(p2[:, 12]),
+        unit(p2[:, digits[:, 4]] - p2[:, digits[:, 2]]).reshape(n, -1),
+        feats._straightness(p2),
+        feats._straightness(p) * flag,
+        np.linalg.norm(p2[:, 4] - palm[:, :2], axis=-1)[:, None],
+        np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag,
+        *feats._extra_v2(p, flag, palm)[:6],
+        cosines(p2),
+        cosines(p) * flag,
+        ((q[:, [4, 3]] - q[:, 5:6]) / width[:, :, None]).reshape(n, -1).clip(-4.0, 4.0),
+        flag,
+    ]
+    return np.concatenate(blocks, axis=1)
+
+
+def test_version_3_per_frame_form_is_bit_for_bit_the_definition() -> None:
+    """The classifier's per-frame features (few numpy calls) equal the block-by-block
+    definition exactly, so the shipped weights see the same inputs: synthesized hands
+    of several archetypes, both chiralities, with and without depth, and degenerate ones."""
+    rng = np.random.default_rng(11)
+    hands = [_hand(a, k) for k, a in enumerate(list(synth.ARCHETYPES)[::4])]
+    hands += [rng.normal(size=(21, 3)) * s for s in (1e-3, 0.1, 1.0, 100.0)]
+    flat = rng.normal(size=(21, 3))
+    flat[1:] = flat[0]  # every point on the wrist
+    narrow = rng.normal(size=(21, 3))
+    narrow[5] = narrow[17]  # no palm width
+    hands += [flat, narrow]
+    points = np.stack(hands)
+    for right in (np.ones(len(points), bool), rng.random(len(points)) < 0.5):
+        for depth in (np.ones(len(points), bool), rng.random(len(points)) < 0.5):
+            expected = _v3_block_by_block(points, right, depth)
+            got = hand_features_batch(points, right, depth, 3)
+            assert got.shape == (len(points), FEATURE_SIZES[3])
+            assert np.array_equal(got, expected)
+            for k in range(len(points)):  # one hand at a time, as a one-hand frame
+                one = hand_features_batch(points[k : k + 1], right[k : k + 1], depth[k : k + 1])
+                assert np.array_equal(one[0], expected[k])

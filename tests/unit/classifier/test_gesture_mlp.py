@@ -64,6 +64,25 @@ def test_ensemble_averages_its_members_and_round_trips() -> None:
         Ensemble([MLP.init(5, 3), MLP.init(4, 3)])
 
 
+def test_stacked_ensemble_is_bit_for_bit_its_members_average() -> None:
+    """The per-frame path runs the members as one stacked product; the probabilities (and
+    so every decision and score on the wire) are exactly those of the members one by one,
+    on the shipped weights and on members whose layers differ (the member-wise path)."""
+    from gesture_teleop.daemon.perception.classifier import GestureClassifier
+
+    shipped = GestureClassifier.load().model
+    assert len(shipped.members) > 1 and shipped._stack is not None
+    rng = np.random.default_rng(5)
+    for x in (rng.normal(size=(n, shipped.n_in)) * s for n in (1, 2, 3) for s in (0.1, 1, 10)):
+        average = sum(m.predict_proba(x) for m in shipped.members) / len(shipped.members)
+        assert np.array_equal(shipped.predict_proba(x), average)
+    mixed = Ensemble([MLP.init(5, 3, seed=0), MLP.init(5, 3, seed=1, hidden=(8,))])
+    assert mixed._stack is None
+    x = rng.normal(size=(2, 5))
+    average = sum(m.predict_proba(x) for m in mixed.members) / 2
+    assert np.array_equal(mixed.predict_proba(x), average)
+
+
 def test_fine_tuning_starts_from_the_given_weights() -> None:
     x, y = _gestures_only(60, seed=13)
     base = train(x, y, 5, TrainConfig(epochs=5, seed=1))
