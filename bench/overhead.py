@@ -15,11 +15,16 @@ Each measurement is one fresh process on the same file:
   policy, encode, publish, heartbeats;
 * **parallel**: the same with the default ``ParallelHandTracker``.
 
-CPU per frame = (the process's CPU time at exit, all threads, from ``wait4``) - (its CPU
-time when it logged ``running:``, i.e. after imports and model loading), divided by the
-frames it logged at ``stopped``. Both kinds of process log those two lines, so start-up
-is excluded the same way for both. Per-thread CPU (``/proc/PID/task``, sampled every
-0.1 s) splits it into MediaPipe's own graph threads and the Python threads. The order of
+CPU per frame = (the process's CPU time, all threads, when it logged ``stopped``) - (its
+CPU time when it logged ``running:``, i.e. after imports and model loading), divided by
+the frames it logged at ``stopped``. Both kinds of process log those two lines, so
+start-up and tear-down are excluded the same way for both (the log is polled every 5 ms,
+so each end is read within a few ms of CPU). Tear-down is not per-frame work and it
+differs: closing bare's two-hand landmarker and exiting took ~0.2 s of CPU here against
+~0.1 s for the daemon, which had flattered the daemon by ~0.3 ms a frame over 300 frames
+(``cpu_ms_per_frame_to_exit`` keeps the earlier figure, from ``wait4`` at exit).
+Per-thread CPU (``/proc/PID/task``, sampled every 0.1 s and at ``stopped``) splits it into
+MediaPipe's own graph threads and the Python threads. The order of
 the three rotates from repeat to repeat; the ratios are taken within a repeat and their
 median is reported, which is what stays put on a shared machine.
 
@@ -137,11 +142,13 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
         proc = subprocess.Popen(full, cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT)
     pid = proc.pid  # `ip netns exec` execs the program in place
     began = time.monotonic()
-    cpu0 = t0 = None
+    cpu0 = cpu1 = t0 = t1 = None
     at_start: dict[int, tuple[str, float]] = {}
     last: dict[int, tuple[str, float]] = {}
     next_threads = 0.0
     usage = None
+    seen = 0  # how much of the log was read
+    text = ""
     while True:
         done, status, usage = os.wait4(pid, os.WNOHANG)
         if done:
@@ -149,31 +156,39 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
         now = time.monotonic()
         if now - began > timeout_s:
             proc.kill()
-        if cpu0 is None and RUNNING_RE.search(log.read_text(errors="replace")):
-            try:
-                cpu0 = _proc_cpu(f"/proc/{pid}/stat", tick)
-                at_start = _threads(pid, tick)
-            except OSError:  # exited in between: wait4 reaps it next
-                continue
-            t0 = now
-        if cpu0 is not None and now >= next_threads:
-            last.update(_threads(pid, tick))
-            next_threads = now + 0.1
-        time.sleep(0.01 if cpu0 is None else 0.02)
+        with log.open(errors="replace") as handle:  # only what was added since the last look
+            handle.seek(seen)
+            new_text = handle.read()
+        seen += len(new_text.encode())
+        text += new_text
+        try:
+            if cpu0 is None and RUNNING_RE.search(text):
+                cpu0, at_start, t0 = _proc_cpu(f"/proc/{pid}/stat", tick), _threads(pid, tick), now
+            elif cpu0 is not None and cpu1 is None and STOPPED_RE.search(text):
+                cpu1, t1 = _proc_cpu(f"/proc/{pid}/stat", tick), now
+                last.update(_threads(pid, tick))
+            elif cpu0 is not None and cpu1 is None and now >= next_threads:
+                last.update(_threads(pid, tick))
+                next_threads = now + 0.1
+        except OSError:  # exited in between: wait4 reaps it next
+            continue
+        time.sleep(0.005)
     rc = proc.returncode = os.waitstatus_to_exitcode(status)
-    wall = time.monotonic() - (t0 or began)
+    wall = (t1 or time.monotonic()) - (t0 or began)
     text = log.read_text(errors="replace")
     stopped = STOPPED_RE.search(text)
     frames = int(stopped.group(2)) if stopped else 0
     result = {"rc": rc, "frames": frames, "cpu_ms_per_frame": float("nan"), "fps": float("nan")}
     if usage is None or cpu0 is None or frames == 0:
         return result
-    cpu = usage.ru_utime + usage.ru_stime - cpu0
+    to_exit = usage.ru_utime + usage.ru_stime - cpu0
+    cpu = to_exit if cpu1 is None else cpu1 - cpu0
     groups: dict[str, float] = collections.defaultdict(float)
     for tid, (name, value) in last.items():
         groups[thread_group(name)] += value - at_start.get(tid, (name, 0.0))[1]
     result.update(
         cpu_ms_per_frame=cpu * 1e3 / frames,
+        cpu_ms_per_frame_to_exit=to_exit * 1e3 / frames,
         fps=frames / wall,
         threads_ms_per_frame={k: v * 1e3 / frames for k, v in sorted(groups.items())},
     )
@@ -214,7 +229,11 @@ def summarise(rows: dict[str, list[dict]]) -> dict:
 
     out: dict = {"rows": rows}
     for kind in KINDS:
-        out[kind] = {"cpu_ms_per_frame": med(kind), "fps": med(kind, "fps")}
+        out[kind] = {
+            "cpu_ms_per_frame": med(kind),
+            "cpu_ms_per_frame_to_exit": med(kind, "cpu_ms_per_frame_to_exit"),
+            "fps": med(kind, "fps"),
+        }
         groups = collections.defaultdict(list)
         for r in rows[kind]:
             for g, v in r.get("threads_ms_per_frame", {}).items():
