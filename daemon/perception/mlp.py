@@ -123,8 +123,8 @@ class Ensemble:
         for w, b in zip(weights[:-1], biases[:-1], strict=True):
             h = np.maximum(h @ w + b, 0.0)
         probabilities = softmax(h @ weights[-1] + biases[-1])
-        total = 0
-        for member in probabilities:
+        total = probabilities[0]  # sum()'s order: ((p0 + p1) + p2) (0 + p0 is p0 exactly)
+        for member in probabilities[1:]:
             total = total + member
         return total / len(self.members)
 
