@@ -178,7 +178,9 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
     text = log.read_text(errors="replace")
     stopped = STOPPED_RE.search(text)
     frames = int(stopped.group(2)) if stopped else 0
-    result = {"rc": rc, "frames": frames, "cpu_ms_per_frame": float("nan"), "fps": float("nan")}
+    nan = float("nan")
+    result = {"rc": rc, "frames": frames, "cpu_ms_per_frame": nan, "fps": nan}
+    result["cpu_ms_per_frame_to_exit"] = nan
     if usage is None or cpu0 is None or frames == 0:
         return result
     to_exit = usage.ru_utime + usage.ru_stime - cpu0
