@@ -248,10 +248,6 @@ class MobileManipulatorController(RobotController):
         _, pos, yaw = self._frames()
         return pos, yaw
 
-    def _com_offset(self) -> tuple[float, float]:
-        com_pos, pos, _ = self._frames()
-        return com_pos[0] - pos[0], com_pos[1] - pos[1]
-
     def _drive_chassis(self) -> None:
         """Make the base frame move with the limited twist (v along its heading, omega).
         Runs every physics tick: one pose readout, one velocity readout, one reset."""
@@ -336,10 +332,19 @@ class MobileManipulatorController(RobotController):
         return sum(openings) / len(openings)
 
     def read_state(self) -> RobotReadout:
-        pos, yaw = self._base_frame()
+        com_pos, pos, yaw = self._frames()  # one readout for the pose and the COM offset
         lin, ang = p.getBaseVelocity(self.body, physicsClientId=self.client)
-        rx, ry = self._com_offset()
+        rx, ry = com_pos[0] - pos[0], com_pos[1] - pos[1]
         vx, vy = lin[0] + ang[2] * ry, lin[1] - ang[2] * rx  # base-frame origin velocity
+        # the arm and finger joints in one readout (as arm_positions / gripper_opening)
+        states = p.getJointStates(
+            self.body, self.arm_idx + self.finger_idx, physicsClientId=self.client
+        )
+        arm = tuple(s[0] for s in states[: len(self.arm_idx)])
+        openings = [
+            f.opening_of(s[0])
+            for s, f in zip(states[len(self.arm_idx) :], self.spec.fingers, strict=True)
+        ]
         x0, y0, yaw0 = self._odom_origin
         dx, dy = pos[0] - x0, pos[1] - y0
         c, s = math.cos(yaw0), math.sin(yaw0)
@@ -349,8 +354,8 @@ class MobileManipulatorController(RobotController):
             base_yaw=math.atan2(math.sin(yaw - yaw0), math.cos(yaw - yaw0)),
             base_v=vx * math.cos(yaw) + vy * math.sin(yaw),
             base_omega=ang[2],
-            joint_positions=self.arm_positions(),
-            gripper_opening=min(1.0, max(0.0, self.gripper_opening())),
+            joint_positions=arm,
+            gripper_opening=min(1.0, max(0.0, sum(openings) / len(openings))),
             hand_positions=(),
             ik_clamped=self.ik_clamped,
         )

@@ -47,6 +47,17 @@ def _finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def _mean(values: list[float]) -> float:
+    """``float(np.mean(values))``, bit for bit, without numpy's per-call cost for the few
+    values of one hand actuator: below 8 values numpy adds them in order from 0.0."""
+    if len(values) >= 8:  # numpy sums pairwise from here on
+        return float(np.mean(values))
+    total = 0.0
+    for value in values:
+        total += value
+    return total / len(values)
+
+
 class KinovaGen3Controller(RobotController):
     has_base = False  # fixed to the table: any valid command feeds the endpoint's watchdog
 
@@ -96,6 +107,8 @@ class KinovaGen3Controller(RobotController):
         self.cart_joints: tuple[float, ...] = self.home_joints  # IK of cart_setpoint
         self._ik_timer = 0.0
         self.cart_speed = 0.0
+        # (arm target, hand target, dt) whose step left the setpoints unchanged (pre_step)
+        self._settled_for: tuple[bytes, bytes, float] | None = None
 
     def load(self, client: int) -> None:
         self.client = client
@@ -295,12 +308,22 @@ class KinovaGen3Controller(RobotController):
     def pre_step(self, dt: float) -> None:
         if self.cart_goal is not None:
             self._track_cartesian(self.cart_goal, dt)
+        targets = (self.arm_target.tobytes(), self.hand_target.tobytes(), dt)
+        if targets == self._settled_for:
+            return  # the setpoints are at their fixed point for these targets: nothing moves
+        before = (self.arm_setpoint.tobytes(), self.hand_setpoint.tobytes())
         step = self.arm_velocity * dt
         self.arm_setpoint += np.clip(self.arm_target - self.arm_setpoint, -step, step)
         for i, actuator in enumerate(self.hand.actuators):
             delta = self.hand_target[i] - self.hand_setpoint[i]
             limit = actuator.rate * dt
             self.hand_setpoint[i] += min(max(delta, -limit), limit)
+        if before == (self.arm_setpoint.tobytes(), self.hand_setpoint.tobytes()):
+            # Unchanged by a step: unchanged by every later step with the same targets, and
+            # the motors already hold these setpoints (PyBullet keeps a motor's last target).
+            self._settled_for = targets
+            return
+        self._settled_for = None
         self._drive()
 
     def _drive(self) -> None:
@@ -326,13 +349,13 @@ class KinovaGen3Controller(RobotController):
         states = p.getJointStates(self.body, self.hand_idx, physicsClientId=self.client)
         return {n: s[0] for n, s in zip(self.hand_joint_names, states, strict=True)}
 
-    def measured_hand(self) -> tuple[float, ...]:
+    def measured_hand(self, joints: dict[str, float] | None = None) -> tuple[float, ...]:
         """Each actuator's position, recovered from its joints (mean of angle / ratio) and
         clamped to the actuator's range (contact can push a joint a hair past its limit)."""
-        joints = self.measured_hand_joints()
+        joints = self.measured_hand_joints() if joints is None else joints
         out = []
         for actuator in self.hand.actuators:
-            value = float(np.mean([joints[j] / r for j, r in actuator.joints]))
+            value = _mean([joints[j] / r for j, r in actuator.joints])
             out.append(min(max(value, actuator.lower), actuator.upper))
         return tuple(out)
 
@@ -346,7 +369,13 @@ class KinovaGen3Controller(RobotController):
         return (c * world[0] - s * world[1], s * world[0] + c * world[1], float(world[2]))
 
     def read_state(self) -> RobotReadout:
-        hand = self.measured_hand()
+        # one readout of every motor joint (arm, then hand), as measured_arm/_hand_joints
+        states = p.getJointStates(self.body, self.motor_idx, physicsClientId=self.client)
+        positions = [s[0] for s in states]
+        arm = positions[: len(self.arm_idx)]
+        hand = self.measured_hand(
+            dict(zip(self.hand_joint_names, positions[len(self.arm_idx) :], strict=True))
+        )
         fingers = [v for v, a in zip(hand, self.hand.actuators, strict=True) if a.is_finger()]
         x, y, _ = self.base_pose.position
         return RobotReadout(
@@ -358,9 +387,9 @@ class KinovaGen3Controller(RobotController):
             # Continuous joints are reported wrapped to [-pi, pi) (the protocol's range).
             joint_positions=tuple(
                 _wrap(q) if lim[0] is None else q
-                for q, lim in zip(self.measured_arm(), self.arm_limits, strict=True)
+                for q, lim in zip(arm, self.arm_limits, strict=True)
             ),
-            gripper_opening=float(min(max(1.0 - np.mean(fingers), 0.0), 1.0)),
+            gripper_opening=float(min(max(1.0 - _mean(fingers), 0.0), 1.0)),
             hand_positions=hand,
             ik_clamped=self.ik_clamped,
         )
