@@ -447,26 +447,46 @@ def test_base_commands_move_nothing_on_the_table_mounted_arm(rh8d):
 
 
 def test_same_commands_give_the_same_motion_bit_for_bit():
+    """Deterministic, and the settled shortcut of pre_step (a step that cannot move a
+    setpoint is skipped, motors not re-driven) changes nothing: the run with it defeated
+    ends bit for bit the same, in the joints, the readout and the scene."""
     finals = []
-    for _ in range(2):
+    for shortcut in (True, False):
         w = make_world("kinova_rh8d")
         try:
+
+            def go(seconds: float, world: World = w, shortcut: bool = shortcut) -> None:
+                for _ in range(round(seconds * HZ)):
+                    if not shortcut:
+                        world.robot._settled_for = None
+                    world.step()
+
             w.robot.apply_arm(ArmTarget(mode=ArmMode.CARTESIAN, ee_position=(0.40, -0.15, 0.05)))
             w.robot.apply_hand(
                 HandJoints(n_channels=7, positions=(0.25,) + (0.16,) * 4 + (0.1, 0.0))
             )
-            run(w, 1.0)
+            go(1.0)
+            w.robot.hold()
+            go(0.2)
+            settled = w.robot._settled_for is not None
+            w.robot.apply_arm(
+                ArmTarget(mode=ArmMode.JOINT, joint_mask=1, joint_positions=(0.3,) + (0.0,) * 6)
+            )
+            go(0.3)
             cube = w.scene.cubes["red"]
             finals.append(
                 (
+                    settled,
                     w.robot.measured_arm(),
                     tuple(w.robot.measured_hand_joints().values()),
+                    w.robot.read_state(),
                     p.getBasePositionAndOrientation(cube, physicsClientId=w.client),
                 )
             )
         finally:
             w.close()
-    assert finals[0] == finals[1]
+    assert finals[0][0], "the arm and hand never settled: the shortcut was not exercised"
+    assert finals[0][1:] == finals[1][1:]
 
 
 def test_tray_orange_is_done_with_the_orange_alone_in_the_tray():
@@ -487,3 +507,14 @@ def test_tray_orange_is_done_with_the_orange_alone_in_the_tray():
             assert world.task_success() is done, scene.name
         finally:
             world.close()
+
+
+def test_actuator_mean_is_numpys_bit_for_bit():
+    """The readout's mean (numpy-free below 8 values) is float(np.mean) exactly."""
+    from gesture_teleop.sim_endpoint.robots.kinova_gen3.controller import _mean
+
+    rng = np.random.default_rng(17)
+    for n in range(1, 16):
+        for _ in range(30):
+            values = list(rng.uniform(-3.0, 3.0, n) * 10.0 ** rng.integers(-5, 3, n))
+            assert _mean(values) == float(np.mean(values)), values
