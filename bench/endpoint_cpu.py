@@ -12,8 +12,10 @@ daemon takes the lease with the nonces of the endpoint's RobotState and streams 
 commands and heartbeats at 30 Hz, as in the field. Endpoint CPU = its process CPU time
 (utime + stime, /proc) over the wall time of a window that starts once the daemon's
 commands are applied, in % of one core; median of the repeats (cases interleaved by
-repeat). Also printed: the commands the endpoint applied over its run (from its stop
-line), so a run where the stream did not reach it cannot pass unseen.
+repeat). Also printed, from the endpoint's stop line: the commands it applied over its
+run, so a run where the stream did not reach it cannot pass unseen, and its loop overruns
+(> 100 ms late: the clock re-anchored, ticks skipped): a starved endpoint runs fewer ticks,
+so its CPU figure is low, not good; quote runs without overruns.
 
 Target (issue 17): <= 15 % of one core for the Husky, view off.
 """
@@ -47,6 +49,7 @@ TRANSPORTS = {
     ),
 }
 APPLIED_RE = re.compile(r"(\d+) commands applied")
+OVERRUNS_RE = re.compile(r"(\d+) overruns")
 
 
 def cpu_seconds(pid: int) -> float:
@@ -158,6 +161,7 @@ def one_run(
             rc = stop(sim)
         text = sim_log.read_text(errors="replace")
         applied = APPLIED_RE.search(text)
+        overruns = OVERRUNS_RE.search(text)
     if rc != 0 or applied is None:
         raise RuntimeError(f"gesture-sim {robot} {transport} exited {rc}: {text[-2000:]}")
     return {
@@ -166,6 +170,7 @@ def one_run(
         "view": view,
         "cpu_pct": 100 * (cpu1 - cpu0) / (t1 - t0),
         "applied": int(applied.group(1)),
+        "overruns": int(overruns.group(1)) if overruns else -1,
     }
 
 
@@ -215,12 +220,13 @@ def main() -> int:
             "cpu_pct": statistics.median(cpu),
             "cpu_pct_runs": cpu,
             "applied": [r["applied"] for r in rs],
+            "overruns": [r["overruns"] for r in rs],
         }
         rows.append(row)
         print(
             f"{robot:16s} {transport:3s} view {'on ' if view else 'off'}: "
             f"{row['cpu_pct']:5.1f} % of a core (runs {', '.join(f'{c:.1f}' for c in cpu)}); "
-            f"commands applied per run {row['applied']}",
+            f"commands applied per run {row['applied']}, loop overruns {row['overruns']}",
             flush=True,
         )
     print(f"load average at the end: {os.getloadavg()[0]:.2f}")
