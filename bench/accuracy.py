@@ -139,9 +139,12 @@ def run_lopo(args: argparse.Namespace) -> int:
     from gesture_teleop.training import lopo, sources
     from gesture_teleop.training.train import TrainingOptions
 
-    options = TrainingOptions(model=args.model, seed=args.seed, epochs=args.epochs or None)
+    options = TrainingOptions(
+        model=args.model, seed=args.seed, epochs=args.epochs or None,
+        thumb_over_fists=args.thumb_over_fists, check_middle_finger=args.check_middle_finger,
+    )  # fmt: skip
     begin = time.monotonic()
-    corpus = sources.corpus(args.data)
+    corpus = sources.corpus(args.data, check_middle_finger=args.check_middle_finger)
     pool = lopo.Pool.build(corpus, options)
     persons = args.persons.split(",") if args.persons else lopo.test_persons(corpus)
     print(f"model {args.model}: {len(corpus)} corpus rows, training pool {len(pool.data)}, "
@@ -228,6 +231,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--persons", default="", help="comma-separated subset (default: everyone)")
     p.add_argument("--epochs", type=int, default=0, help="override the recipe (quick checks)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--thumb-over-fists",
+        action="store_true",
+        help="train with `gesture-daemon train --thumb-over-fists` (issue 13, wave 4)",
+    )
+    p.add_argument(
+        "--check-middle-finger",
+        action="store_true",
+        help="the corpus with `--check-middle-finger` (issue 13, wave 4)",
+    )
     p.add_argument("--save", type=Path, help="write the predictions (.npz) for `report`")
     p.add_argument("--json", type=Path, help="write the tables as JSON")
     p.add_argument("--data", type=Path, default=None, help="shared data folder")

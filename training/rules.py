@@ -51,10 +51,29 @@ def directions(points: np.ndarray) -> dict[str, np.ndarray]:
 INDEX_REACH = 1.2  # index tip / index knuckle distance from the wrist: extended above it
 
 
-def index_reach(points: np.ndarray) -> np.ndarray:
+FINGER_TIPS = {"index": (5, 8), "middle": (9, 12), "ring": (13, 16), "little": (17, 20)}
+
+
+def finger_reach(points: np.ndarray, finger: str) -> np.ndarray:
+    """Fingertip / knuckle distance from the wrist in the image: above INDEX_REACH the
+    finger is extended in the image, below it curled (or pointing into the camera)."""
+    knuckle, tip = FINGER_TIPS[finger]
     p = np.asarray(points, float)[:, :, :2]
-    tip = np.linalg.norm(p[:, 8] - p[:, 0], axis=-1)
-    return tip / np.maximum(np.linalg.norm(p[:, 5] - p[:, 0], axis=-1), 1e-9)
+    far = np.linalg.norm(p[:, tip] - p[:, 0], axis=-1)
+    return far / np.maximum(np.linalg.norm(p[:, knuckle] - p[:, 0], axis=-1), 1e-9)
+
+
+def index_reach(points: np.ndarray) -> np.ndarray:
+    return finger_reach(points, "index")
+
+
+def not_a_middle_finger(points: np.ndarray) -> np.ndarray:
+    """Rows recorded as the middle finger whose shape is not one (the class list's
+    "middle finger": the middle extended, the others flexed): the middle finger curled
+    in the image (a fist-like hand), or every other finger extended too (an open hand)."""
+    curled = finger_reach(points, "middle") < INDEX_REACH
+    others = np.stack([finger_reach(points, f) for f in ("index", "ring", "little")])
+    return curled | (others >= INDEX_REACH).all(axis=0)
 
 
 def _band(angle: np.ndarray, keep: float, none: float, label: int) -> np.ndarray:

@@ -43,7 +43,7 @@ from gesture_teleop.daemon.perception.types import Gesture
 from gesture_teleop.training import photos
 from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
 from gesture_teleop.training.repose import thumb_up_angle, turned
-from gesture_teleop.training.rules import directions, label_by_rules
+from gesture_teleop.training.rules import directions, label_by_rules, not_a_middle_finger
 
 DATA_DIR_ENV = "GESTURE_TELEOP_DATA"
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,8 +146,9 @@ def kazuhito(root: Path) -> LandmarkSet:
     return _rows_2d(xy, shapes, "Kazuhito00", tags, "kazuhito00")
 
 
-def community(root: Path) -> LandmarkSet:
-    """The community rows; ``label`` is the shared data's judgement by hand shape."""
+def community(root: Path, check_middle_finger: bool = False) -> LandmarkSet:
+    """The community rows; ``label`` is the shared data's judgement by hand shape.
+    ``check_middle_finger``: keep only the middle-finger rows shaped as one (below)."""
     rows = [r for r in read_keypoint_rows(root / COMMUNITY_CSV) if r.points is not None]
     xy, shapes, persons, tags = [], [], [], []
     for r in rows:
@@ -159,9 +160,16 @@ def community(root: Path) -> LandmarkSet:
         shapes.append(CLASS_INDEX[shape])
         persons.append(r.fields["source_repo"])
         tags.append(TAGS.get(theirs, theirs))
+    xy, tags = np.array(xy), np.array(tags, object)
+    # SHN2004's "Fuck" rows include open hands and fists (recorded around the sign; 103
+    # of 326 drawn so): with the check only the rows shaped as a middle finger are kept.
+    keep = np.ones(len(xy), bool)
+    if check_middle_finger:
+        keep = ~((tags == "middle finger") & not_a_middle_finger(xy))
     return _rows_2d(
-        np.array(xy), shapes, np.array(persons, object), np.array(tags, object), "community"
-    )
+        xy[keep], np.array(shapes)[keep], np.array(persons, object)[keep], tags[keep],
+        "community",
+    )  # fmt: skip
 
 
 def derived_turns(real: LandmarkSet) -> LandmarkSet:
@@ -318,14 +326,24 @@ def mediapipe_expected(root: Path) -> LandmarkSet:
     return _retag_turned(data.relabel(label_by_rules(data.points, data.shapes)))
 
 
-def corpus(root: Path | None = None, photo_cache: Path = photos.DEFAULT_CACHE) -> LandmarkSet:
-    """All real rows of every person, plus the turned ones derived from them."""
+def corpus(
+    root: Path | None = None,
+    photo_cache: Path = photos.DEFAULT_CACHE,
+    check_middle_finger: bool = False,
+) -> LandmarkSet:
+    """All real rows of every person, plus the turned ones derived from them
+    (``check_middle_finger``: see ``community``; off in the shipped recipe)."""
     root = Path(root) if root is not None else data_dir()
     if not (root / "MANIFEST.tsv").is_file():
         raise FileNotFoundError(
             f"shared data not found at {root} (set ${DATA_DIR_ENV} or give --data)"
         )
     real = LandmarkSet.concat(
-        [kazuhito(root), community(root), photo_hands(root, photo_cache), mediapipe_expected(root)]
+        [
+            kazuhito(root),
+            community(root, check_middle_finger),
+            photo_hands(root, photo_cache),
+            mediapipe_expected(root),
+        ]
     )
     return LandmarkSet.concat([real, _retag_turned(derived_turns(real))])

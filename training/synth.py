@@ -8,6 +8,8 @@ every real row is labelled), not by intention.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from gesture_teleop.daemon.perception.types import GESTURE_CLASSES, Gesture
 from gesture_teleop.training import handmodel as hm
@@ -70,6 +72,10 @@ ARCHETYPES: dict[str, tuple[tuple[str, str, str, str], str, tuple[int, int], flo
     "fist": ((F, F, F, F), "wrapped|wrapped|fist_side", (0, 9), 90, 150),
     "fist_upright": ((F, F, F, F), "tucked|fist_side", (0, 9), 35, 120),  # thumb alongside
     "fist_loose": (("loose",) * 4, "wrapped|fist_side|tucked", (0, 9), 60, 150),
+    # the thumb wrapped over the fingers, its tip solved onto the index's middle phalanx
+    # (``touch_index(target=index_middle_phalanx)``), tight and loose
+    "fist_over": ((F, F, F, F), "wrapped|across", (0, 9), 60, 150),
+    "fist_over_loose": (("loose",) * 4, "wrapped|across", (0, 9), 60, 150),
     "point": ((E, F, F, F), "tucked|side", (5, 8), 20, 80),
     "thumb": ((F, F, F, F), "up", (2, 4), 20, 150),
     "gun": ((E, F, F, F), "up", (2, 4), 20, 150),
@@ -99,10 +105,17 @@ NONE_MIX = dict.fromkeys(
 )  # fmt: skip
 
 
+# ``synthesize(thumb_over_fists=True)`` (issue 13, wave 4; off in the shipped recipe):
+# the thumb-over-the-fingers fists join the ClosedFist archetypes and the four's thumb
+# is also drawn folded against the palm ("tucked"), not only across it.
+THUMB_OVER_FISTS = ("fist_over", "fist_over_loose")
+THUMB_OVER_THUMBS = {"four": "across|tucked"}
+
 SHAPES = {
     "open": Gesture.OPEN_PALM, "fist": Gesture.CLOSED_FIST, "fist_upright": Gesture.CLOSED_FIST,
-    "fist_loose": Gesture.CLOSED_FIST, "point": Gesture.POINTING_UP, "thumb": Gesture.THUMB_UP,
-    "gun": Gesture.FINGER_GUN,
+    "fist_loose": Gesture.CLOSED_FIST, "fist_over": Gesture.CLOSED_FIST,
+    "fist_over_loose": Gesture.CLOSED_FIST, "point": Gesture.POINTING_UP,
+    "thumb": Gesture.THUMB_UP, "gun": Gesture.FINGER_GUN,
 }  # fmt: skip
 
 
@@ -159,9 +172,21 @@ def _orientation(
     return _axis_rotation(t, float(spin)) @ r
 
 
-# Shapes whose thumb tip rests on the index tip (O, OK, pinch): the thumb's angles are
-# solved for the contact (``touch_index``), as a real hand closes the ring.
-CONTACT = frozenset({"o_shape", "pinch", "ok"})
+def index_tip(points: np.ndarray) -> np.ndarray:
+    return points[8]
+
+
+def index_middle_phalanx(points: np.ndarray) -> np.ndarray:
+    """Midway between the index PIP and DIP: where the thumb lies in a fist with the
+    thumb wrapped over the fingers."""
+    return (points[6] + points[7]) / 2
+
+
+# Shapes whose thumb tip rests on the index (O, OK, pinch on its tip; the thumb-over
+# fist on its middle phalanx): the thumb's angles are solved for the contact
+# (``touch_index``), as a real hand closes the ring or the fist.
+CONTACT = {"o_shape": index_tip, "pinch": index_tip, "ok": index_tip,
+           "fist_over": index_middle_phalanx, "fist_over_loose": index_middle_phalanx}  # fmt: skip
 _THUMB_LIMITS = np.radians([[-10, 90], [-10, 80], [-20, 90], [-20, 90], [-20, 40]])
 
 
@@ -177,15 +202,19 @@ def _with_thumb(pose: hm.HandPose, q: np.ndarray) -> hm.HandPose:
 
 
 def touch_index(
-    pose: hm.HandPose, sk: hm.Skeleton, tolerance_mm: float = 6.0, iterations: int = 25
+    pose: hm.HandPose,
+    sk: hm.Skeleton,
+    tolerance_mm: float = 6.0,
+    iterations: int = 25,
+    target: Callable[[np.ndarray], np.ndarray] = index_tip,
 ) -> hm.HandPose | None:
     """The pose with the thumb's angles moved (damped Gauss-Newton, within joint limits)
-    until the thumb tip meets the index tip; None if the index is out of the thumb's
-    reach."""
+    until the thumb tip meets ``target`` (of the hand's landmarks; the index tip by
+    default); None if it is out of the thumb's reach."""
     q = _thumb_params(pose)
     for _ in range(iterations):
         p = hm.forward_kinematics(_with_thumb(pose, q), sk)
-        error = p[8] - p[4]
+        error = target(p) - p[4]
         if np.linalg.norm(error) < tolerance_mm:
             return _with_thumb(pose, q)
         jac = np.zeros((3, 5))
@@ -198,14 +227,16 @@ def touch_index(
     return None
 
 
-def synthesize_one(rng: Rng, archetype: str, broad: bool = False):
+def synthesize_one(rng: Rng, archetype: str, broad: bool = False, thumb_over_fists: bool = False):
     """One posed, projected, noisy hand: (pixel landmarks (21, 3), label or None)."""
     fingers, thumb, key, cone_sd, spin = ARCHETYPES[archetype]
+    if thumb_over_fists:
+        thumb = THUMB_OVER_THUMBS.get(archetype, thumb)
     sk = hm.Skeleton.sample(rng)
     pose = _pose(rng, fingers, thumb)
     if archetype in CONTACT:
         for _ in range(8):
-            touched = touch_index(pose, sk)
+            touched = touch_index(pose, sk, target=CONTACT[archetype])
             if touched is not None:
                 pose = touched
                 break
@@ -223,12 +254,13 @@ def synthesize_one(rng: Rng, archetype: str, broad: bool = False):
     return px, label_pose(archetype, px)
 
 
-def synthesize(n_per_class: int, seed: int = 0) -> LandmarkSet:
-    """Balanced synthetic set: ``n_per_class`` hands for each of the six classes."""
+def synthesize(n_per_class: int, seed: int = 0, thumb_over_fists: bool = False) -> LandmarkSet:
+    """Balanced synthetic set: ``n_per_class`` hands for each of the six classes
+    (``thumb_over_fists``: see THUMB_OVER_FISTS)."""
     rng = np.random.default_rng(seed)
     want = {g: n_per_class for g in GESTURE_CLASSES}
     got: dict[Gesture, list[np.ndarray]] = {g: [] for g in GESTURE_CLASSES}
-    positives = SHAPES
+    positives = {a: g for a, g in SHAPES.items() if thumb_over_fists or a not in THUMB_OVER_FISTS}
     none_names = list(NONE_MIX)
     none_p = np.array(list(NONE_MIX.values()), float)
     none_p /= none_p.sum()
@@ -246,7 +278,7 @@ def synthesize(n_per_class: int, seed: int = 0) -> LandmarkSet:
                 name, broad = str(rng.choice(none_names, p=none_p)), False
             else:
                 name, broad = str(rng.choice(short)), False
-        px, label = synthesize_one(rng, name, broad)
+        px, label = synthesize_one(rng, name, broad, thumb_over_fists)
         if label is not None and len(got[label]) < want[label]:
             got[label].append(px)
             names[label].append(f"synthetic {name}" + (" (any angle)" if broad else ""))

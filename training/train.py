@@ -68,6 +68,9 @@ class TrainingOptions:
     balance: bool = True  # class-balanced, sqrt-per-person sample weights
     augmentation: AugmentConfig = field(default_factory=AugmentConfig)  # see augment.py
     epochs: int | None = None  # None: the model's own (MODELS)
+    # issue 13, wave 4 (off in the shipped recipe; LOPO measured on 9 of 19 folds only):
+    thumb_over_fists: bool = False  # synthetic thumb-over fists, fours with the thumb tucked
+    check_middle_finger: bool = False  # drop community "middle finger" rows not shaped so
     mlp: TrainConfig = field(default_factory=TrainConfig)  # optimiser settings
 
     def __post_init__(self) -> None:
@@ -171,7 +174,7 @@ def real_rows(
     if options.orientation_rules:
         sets = [apply_orientation_rules(s) for s in sets]
     if shared_data is not None:
-        sets.insert(0, sources.corpus(shared_data))
+        sets.insert(0, sources.corpus(shared_data, check_middle_finger=options.check_middle_finger))
     return datasets.LandmarkSet.concat(sets)
 
 
@@ -185,7 +188,12 @@ def expand(real: datasets.LandmarkSet, options: TrainingOptions) -> datasets.Lan
     if options.tilt.copies and len(real):
         sets.append(tilted(real, options.tilt, seed=options.seed + 13))
     if options.synthetic_per_class:
-        sets.append(synth.synthesize(options.synthetic_per_class, seed=options.seed))
+        sets.append(
+            synth.synthesize(
+                options.synthetic_per_class, seed=options.seed,
+                thumb_over_fists=options.thumb_over_fists,
+            )
+        )  # fmt: skip
     base = datasets.LandmarkSet.concat(sets)
     if not len(base):
         raise ValueError("no training data: give inputs, --shared-data or a synthetic count > 0")
@@ -294,5 +302,8 @@ def train_classifier(
         },
         "train_accuracy": float((predicted == data.labels).mean()),
     }
+    for name in ("thumb_over_fists", "check_middle_finger"):  # recorded only when on: the
+        if getattr(opts, name):  # shipped files' bytes (and their repro check) stay as they are
+            summary[name] = True
     classifier.metadata = summary
     return classifier, summary

@@ -80,6 +80,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "classes' orientation rules (e.g. a pointing index far from up is None)",
     )
     parser.add_argument(
+        "--thumb-over-fists",
+        action="store_true",
+        help="also synthesise fists with the thumb wrapped over the fingers and fours with "
+        "the thumb tucked (issue 13, wave 4; not in the shipped recipe)",
+    )
+    parser.add_argument(
+        "--check-middle-finger",
+        action="store_true",
+        help="keep only the community middle-finger rows shaped as one (issue 13, wave 4; "
+        "not in the shipped recipe)",
+    )
+    parser.add_argument(
         "--epochs", type=int, default=None, help="override the model's epochs (40 / 30)"
     )
     parser.add_argument("--seed", type=int, default=0)
@@ -117,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
             orientation_rules=args.orientation_rules,
             augmentation=AugmentConfig(copies=args.augment_copies),
             epochs=args.epochs,
+            thumb_over_fists=args.thumb_over_fists,
+            check_middle_finger=args.check_middle_finger,
         )
         if args.shared_data is not None and not (args.shared_data / "MANIFEST.tsv").is_file():
             raise ValueError(f"--shared-data {args.shared_data}: no MANIFEST.tsv there")

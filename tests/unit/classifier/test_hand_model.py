@@ -93,3 +93,32 @@ def test_synthesize_is_balanced_and_seeded() -> None:
     b = synth.synthesize(30, seed=3)
     assert np.bincount(a.labels).tolist() == [30] * 6
     np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_the_thumb_over_the_fingers_fist_rests_on_the_index_not_its_tip() -> None:
+    """fist_over: the thumb's angles are solved until its tip rests on the index's
+    middle phalanx (the fist with the thumb wrapped over the fingers), not on the index
+    tip as in a pinch; the shape is a ClosedFist at any orientation, a pinch is None."""
+    rng = np.random.default_rng(4)
+    sk = hm.Skeleton.sample(rng)
+    flexed = hm.HandPose(finger_flex=np.radians([[70.0, 90.0, 50.0]] * 4),
+                         thumb_spread=np.radians(15), thumb_palmar=np.radians(45),
+                         thumb_flex=np.radians([40.0, 25.0]))  # fmt: skip
+    over = synth.touch_index(flexed, sk, target=synth.index_middle_phalanx)
+    assert over is not None
+    p = hm.forward_kinematics(over, sk)
+    assert np.linalg.norm(p[4] - (p[6] + p[7]) / 2) < 6.0
+    assert np.linalg.norm(p[4] - p[8]) > 10.0
+    for name in ("fist_over", "fist_over_loose"):
+        gaps = []
+        for _ in range(8):
+            px, label = synth.synthesize_one(rng, name)
+            assert label is Gesture.CLOSED_FIST
+            size = np.linalg.norm(px[:, :2] - px[0, :2], axis=1).max()
+            gaps.append(np.linalg.norm(px[4, :2] - px[8, :2]) / size)
+        assert 0.1 < np.median(gaps) < 0.35  # beside the index tip, not on it (a pinch)
+    _, label = synth.synthesize_one(rng, "pinch")
+    assert label is Gesture.NONE
+    # only with thumb_over_fists (off in the shipped recipe)
+    tags = set(synth.synthesize(8, seed=1, thumb_over_fists=True).tag)
+    assert {"synthetic fist_over", "synthetic fist_upright"} <= tags

@@ -12,7 +12,13 @@ from gesture_teleop.daemon.perception.types import Gesture
 from gesture_teleop.training import lopo, sources
 from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
 from gesture_teleop.training.repose import random_rolls, turn_points, turned
-from gesture_teleop.training.rules import DROP, directions, label_by_rules
+from gesture_teleop.training.rules import (
+    DROP,
+    directions,
+    finger_reach,
+    label_by_rules,
+    not_a_middle_finger,
+)
 
 G = Gesture
 IDX = CLASS_INDEX
@@ -51,6 +57,32 @@ def test_labels_follow_the_orientation_rules(corpus: LandmarkSet) -> None:
     kaz = corpus.take((corpus.person == "Kazuhito00") & (corpus.shapes == IDX[G.POINTING_UP]))
     tags = Counter(kaz.tag[kaz.labels == IDX[G.NONE]])
     assert tags["pointing sideways"] > 100 and tags["pointing down"] > 100
+
+
+def test_middle_finger_rows_are_shaped_as_one(corpus: LandmarkSet, shared_data: Path) -> None:
+    """SHN2004's "Fuck" rows include open hands and fists recorded around the sign: with
+    ``check_middle_finger`` only the rows whose middle finger is out and whose other
+    fingers are not all out are kept (as None, tag "middle finger"); without it (the
+    shipped recipe) every row is."""
+    checked = sources.community(shared_data, check_middle_finger=True)
+    rows = checked.take(checked.tag == "middle finger")
+    assert len(rows) > 400 and set(rows.labels) == {IDX[G.NONE]}
+    assert not not_a_middle_finger(rows.points).any()
+    assert np.all(finger_reach(rows.points, "middle") >= 1.2)
+    shipped = corpus.take((corpus.tag == "middle finger") & (corpus.origin == "real"))
+    dropped = not_a_middle_finger(shipped.points)
+    assert 0 < dropped.sum() < len(shipped) / 2  # some dropped, most kept
+    assert len(shipped) - dropped.sum() == len(rows)
+    open_hand = np.zeros((1, 21, 2))
+    for knuckle, tip in ((5, 8), (9, 12), (13, 16), (17, 20)):
+        open_hand[0, knuckle], open_hand[0, tip] = [0, -50], [0, -100]
+    middle = open_hand.copy()
+    for tip in (8, 16, 20):
+        middle[0, tip] = [0, -40]
+    fist = middle.copy()
+    fist[0, 12] = [0, -40]
+    assert not_a_middle_finger(open_hand)[0] and not_a_middle_finger(fist)[0]
+    assert not not_a_middle_finger(middle)[0]
 
 
 def test_turned_thumbs_and_guns(corpus: LandmarkSet) -> None:
