@@ -156,7 +156,9 @@ def run_lopo(args: argparse.Namespace) -> int:
         print(f"  fold {person}: {len(r['label'])} rows, accuracy {acc:.3f} "
               f"({time.monotonic() - begin:.0f} s)", flush=True)  # fmt: skip
 
-    predictions = lopo.run(corpus, options, persons, pool=pool, on_fold=on_fold).arrays()
+    predictions = lopo.run(
+        corpus, options, persons, pool=pool, on_fold=on_fold, jobs=args.jobs
+    ).arrays()
     if args.save:
         np.savez_compressed(args.save, model=np.array(args.model), **predictions)
     summary = report(predictions)
@@ -231,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--persons", default="", help="comma-separated subset (default: everyone)")
     p.add_argument("--epochs", type=int, default=0, help="override the recipe (quick checks)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=1, help="folds trained at once (forked)")
     p.add_argument(
         "--thumb-over-fists",
         action="store_true",

@@ -18,6 +18,7 @@ rolled, augmented or synthetic ones:
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -135,19 +136,41 @@ def run(
     variants: Sequence[str] = VARIANTS,
     pool: Pool | None = None,
     on_fold: Callable[[str, Predictions], None] | None = None,
+    jobs: int = 1,
 ) -> Predictions:
-    """Every fold; ``on_fold(person, predictions)`` after each."""
+    """Every fold; ``on_fold(person, predictions)`` after each; ``jobs`` > 1 trains that
+    many folds at once in forked processes (the same predictions, in the same order)."""
     pool = pool or Pool.build(corpus, options)
     persons = list(persons) if persons is not None else test_persons(corpus)
     out = Predictions()
-    for person in persons:
+
+    def fold(person: str) -> Predictions:
         data, x = pool.without([person])
         classifier = fit_classifier(data, x, options)
-        result = evaluate_person(classifier, corpus, person, variants)
+        return evaluate_person(classifier, corpus, person, variants)
+
+    if jobs > 1:  # forked workers share the pool (built once); results in person order
+        _FOLD[0] = fold
+        with multiprocessing.get_context("fork").Pool(jobs) as workers:
+            results = workers.imap(_run_fold, persons)
+            for person, result in zip(persons, results, strict=True):
+                out.extend(result)
+                if on_fold is not None:
+                    on_fold(person, result)
+        return out
+    for person in persons:
+        result = fold(person)
         out.extend(result)
         if on_fold is not None:
             on_fold(person, result)
     return out
+
+
+_FOLD: list[Callable[[str], Predictions]] = [lambda person: Predictions()]
+
+
+def _run_fold(person: str) -> Predictions:
+    return _FOLD[0](person)
 
 
 # --------------------------------------------------------------------------- tables

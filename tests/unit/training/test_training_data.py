@@ -141,3 +141,11 @@ def test_lopo_fold_leaves_out_every_row_of_the_person(corpus: LandmarkSet) -> No
     assert set(rows_3d.person) == {"subhih"} and set(rows_3d.origin) <= {"real", "turned"}
     rows_2d, _ = lopo.test_rows(small, "kinivi/hand-gesture-recognition-mediapipe", "full")
     assert np.all(rows_2d.right)  # each recorded row once (the 2D mode reads both sides)
+    # folds trained in forked workers (bench/accuracy.py lopo --jobs) give the same
+    # predictions in the same order as one after the other
+    quick = TrainingOptions(model="seed000", synthetic_per_class=10, epochs=1)
+    one = lopo.run(small, quick, pool=pool, variants=("full",)).arrays()
+    two = lopo.run(small, quick, pool=pool, variants=("full",), jobs=2).arrays()
+    assert len(one["label"]) > 500 and set(one["person"]) == set(lopo.test_persons(small))
+    for key, value in one.items():
+        np.testing.assert_array_equal(value, two[key])
