@@ -68,7 +68,7 @@ class TrainingOptions:
     balance: bool = True  # class-balanced, sqrt-per-person sample weights
     augmentation: AugmentConfig = field(default_factory=AugmentConfig)  # see augment.py
     epochs: int | None = None  # None: the model's own (MODELS)
-    # issue 13, wave 4 (off in the shipped recipe; LOPO measured on 9 of 19 folds only):
+    # issue 13, wave 4 (off in the shipped recipe: docs/GESTURES.md "Wave 4", full LOPO):
     thumb_over_fists: bool = False  # synthetic thumb-over fists, fours with the thumb tucked
     check_middle_finger: bool = False  # drop community "middle finger" rows not shaped so
     mlp: TrainConfig = field(default_factory=TrainConfig)  # optimiser settings
