@@ -149,18 +149,20 @@ def kazuhito(root: Path) -> LandmarkSet:
 def community(root: Path, check_middle_finger: bool = False) -> LandmarkSet:
     """The community rows; ``label`` is the shared data's judgement by hand shape.
     ``check_middle_finger``: keep only the middle-finger rows shaped as one (below)."""
-    rows = [r for r in read_keypoint_rows(root / COMMUNITY_CSV) if r.points is not None]
-    xy, shapes, persons, tags = [], [], [], []
-    for r in rows:
+    points: list[np.ndarray] = []
+    shapes: list[int] = []
+    persons: list[str] = []
+    labels: list[str] = []
+    for r in read_keypoint_rows(root / COMMUNITY_CSV):
         theirs, ours = r.fields["source_label"], r.fields["label"]
         shape = UNCLEAR_SHAPES.get(theirs) if ours == "unclear" else Gesture(ours)
-        if shape is None:
+        if shape is None or r.points is None:
             continue
-        xy.append(r.points)
+        points.append(r.points)
         shapes.append(CLASS_INDEX[shape])
         persons.append(r.fields["source_repo"])
-        tags.append(TAGS.get(theirs, theirs))
-    xy, tags = np.array(xy), np.array(tags, object)
+        labels.append(TAGS.get(theirs, theirs))
+    xy, tags = np.array(points), np.array(labels, object)
     # SHN2004's "Fuck" rows include open hands and fists (recorded around the sign; 103
     # of 326 drawn so): with the check only the rows shaped as a middle finger are kept.
     keep = np.ones(len(xy), bool)
