@@ -170,7 +170,9 @@ def test_replay_of_a_recorded_run_moves_a_fresh_robot_0_m(chain, twice_trace):
         assert replay.popen.wait(timeout=90) == 0, replay.log()
     time.sleep(1.0)
     states = after(states_of(read_jsonl(bus)), fresh_started)
-    fresh = [s for s in states if s["seq"] <= states[-1]["seq"]]
+    # the capture holds the first robot's states too, and the replay sends them again: the
+    # fresh robot's own are the ones it stamped (its wall clock, this host's) after it started
+    fresh = [s for s in states if s["stamp_us"] * 1e-6 >= fresh_started]
     moved = max(abs(s["base_x"]) + abs(s["base_y"]) for s in fresh)
     last = fresh[-1]
     print(
