@@ -221,6 +221,24 @@ def _features_v3(p: np.ndarray, flag: np.ndarray, palm: np.ndarray) -> list[np.n
     ]
 
 
+def _normalised(
+    p: np.ndarray, right: np.ndarray, depth: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """In place: mirrored to a right hand, wrist at the origin, scaled by the farthest
+    landmark in the image, z zeroed without depth and clipped. Returns (p, flag, palm).
+    Written in few numpy calls (every frame), bit for bit what the norm/mean/clip forms give."""
+    p[:, :, 0] *= np.where(right, 1.0, -1.0)[:, None]
+    p -= p[:, :1]
+    sq = p[:, :, :2] * p[:, :, :2]
+    scale = np.sqrt(sq[..., 0] + sq[..., 1]).max(axis=1)
+    p /= np.maximum(scale, 1e-9)[:, None, None]
+    z = np.where(depth[:, None], p[:, :, 2], 0.0)
+    p[:, :, 2] = _clip(z, -_DEPTH_CLIP, _DEPTH_CLIP)
+    flag = depth.astype(np.float64)[:, None]
+    palm = _add(p[:, _PALM_POINTS], axis=1) / len(_PALM_POINTS)
+    return p, flag, palm
+
+
 def hand_features_batch(
     points: np.ndarray, right: np.ndarray, has_depth: np.ndarray, version: int = FEATURE_VERSION
 ) -> np.ndarray:
@@ -236,25 +254,9 @@ def hand_features_batch(
         raise ValueError("landmarks contain NaN or inf")
     right = np.asarray(right, bool).reshape(-1)
     depth = np.asarray(has_depth, bool).reshape(-1)
-    if version >= 3:  # the same values in fewer numpy calls (see _features_v3)
-        p[:, :, 0] *= np.where(right, 1.0, -1.0)[:, None]
-        p -= p[:, :1]
-        sq = p[:, :, :2] * p[:, :, :2]
-        scale = np.sqrt(sq[..., 0] + sq[..., 1]).max(axis=1)
-        p /= np.maximum(scale, 1e-9)[:, None, None]
-        z = np.where(depth[:, None], p[:, :, 2], 0.0)
-        p[:, :, 2] = np.minimum(np.maximum(z, -_DEPTH_CLIP), _DEPTH_CLIP)
-        flag = depth.astype(np.float64)[:, None]
-        palm = np.add.reduce(p[:, _PALM_POINTS], axis=1) / len(_PALM_POINTS)
+    p, flag, palm = _normalised(p, right, depth)
+    if version >= 3:
         return np.concatenate(_features_v3(p, flag, palm), axis=1)
-    p[~right, :, 0] *= -1.0
-    p -= p[:, :1]
-    scale = np.linalg.norm(p[:, :, :2], axis=-1).max(axis=1)
-    p /= np.maximum(scale, 1e-9)[:, None, None]
-    p[~depth, :, 2] = 0.0
-    p[:, :, 2] = p[:, :, 2].clip(-_DEPTH_CLIP, _DEPTH_CLIP)
-    flag = depth.astype(np.float64)[:, None]
-    palm = p[:, [0, 5, 9, 13, 17]].mean(axis=1)
     thumb_palm_2d = np.linalg.norm(p[:, 4, :2] - palm[:, :2], axis=-1)[:, None]
     thumb_palm_3d = np.linalg.norm(p[:, 4] - palm, axis=-1)[:, None] * flag
     blocks = [
