@@ -167,7 +167,7 @@ def _enc_mode_state(m: ModeState) -> list[Signals]:
 
 def _enc_robot_state(m: RobotState) -> list[Signals]:
     j, h = m.joint_positions, m.hand_positions
-    r = m.rejected
+    rejected = _enc_rejected(m.rejected, REJECT_SIGNALS, (3, 3, 2))  # frames 8, 9 and 11
     return [
         {
             "EStopEngaged": int(m.estop_engaged),
@@ -186,21 +186,10 @@ def _enc_robot_state(m: RobotState) -> list[Signals]:
         {"Joint6": j[6], "Joint7": j[7], "HandWristYaw": h[6]},
         {"HandThumb": h[0], "HandIndex": h[1], "HandMiddle": h[2]},
         {"HandRing": h[3], "HandLittle": h[4], "HandWristPitch": h[5]},
-        {
-            "RejBadCrc": _saturate(r.bad_crc, 16),
-            "RejStaleCounter": _saturate(r.stale_counter, 16),
-            "RejWrongType": _saturate(r.wrong_type, 16),
-        },
-        {
-            "RejMalformed": _saturate(r.malformed, 16),
-            "RejOutOfRange": _saturate(r.out_of_range, 16),
-            "RejBadMac": _saturate(r.bad_mac, 16),
-        },
+        rejected[0],
+        rejected[1],
         {"Nonce": m.nonce, "LeaseHolder": m.lease_holder},
-        {
-            "RejNotHolder": _saturate(r.not_holder, 16),
-            "RejAwaitingZero": _saturate(r.awaiting_zero, 16),
-        },
+        rejected[2],
     ]
 
 
