@@ -111,7 +111,7 @@ def build_reel(
         )
         # Truth first, then the video, each renamed into place complete: a reader that sees
         # the video (ensure_reel checks for both) never sees a half-written sidecar.
-        partial_truth = truth_out.with_name(f".{truth_out.name}.partial")
+        partial_truth = Path(scratch) / truth_out.name
         write_truth(truth, partial_truth)
         os.replace(partial_truth, truth_out)
         os.replace(partial, out)
