@@ -54,11 +54,11 @@ def configure(*, verbose: bool) -> None:
     if verbose:
         return
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET; read on first open
-    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
-    with contextlib.suppress(Exception):  # an OpenCV without the logging module
-        import cv2
-
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")  # read when OpenCV loads
+    cv2 = sys.modules.get("cv2")  # not imported for it: a trace source never loads OpenCV
+    if cv2 is not None:
+        with contextlib.suppress(Exception):  # an OpenCV without the logging module
+            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 
 
 def level_of(line: str) -> int:

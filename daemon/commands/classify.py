@@ -30,7 +30,6 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-import cv2
 from gesture_teleop.daemon.perception.classifier import GestureClassifier, GestureModelError
 from gesture_teleop.daemon.perception.debounce import (
     DEFAULT_ENTER_FRAMES,
@@ -134,6 +133,8 @@ class Classifier:
             hand.gesture_score = score
 
     def image(self, path: Path) -> dict:
+        import cv2  # here: every `gesture-daemon` start builds this command's parser
+
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if image is None:
             raise ValueError("not an image OpenCV can decode")

@@ -23,8 +23,9 @@ the loop tells the two apart. :class:`LoopingSource` replays any finite one fore
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesture_teleop.daemon.sources.base import (
     CameraUnavailable,
@@ -33,12 +34,11 @@ from gesture_teleop.daemon.sources.base import (
     SourceConfigError,
     SourceError,
 )
-from gesture_teleop.daemon.sources.camera import CameraSource, parse_camera_spec
-from gesture_teleop.daemon.sources.files import IMAGE_SUFFIXES, ImageFilesSource, VideoFileSource
 from gesture_teleop.daemon.sources.looping import LoopingSource
-from gesture_teleop.daemon.sources.network import (
-    NetworkCameraSource,
+from gesture_teleop.daemon.sources.specs import (
+    IMAGE_SUFFIXES,
     is_network_camera_spec,
+    parse_camera_spec,
 )
 from gesture_teleop.daemon.sources.trace import (
     TraceFormatError,
@@ -47,6 +47,28 @@ from gesture_teleop.daemon.sources.trace import (
     TraceWriteError,
     TraceWriter,
 )
+
+if TYPE_CHECKING:
+    from gesture_teleop.daemon.sources.camera import CameraSource
+    from gesture_teleop.daemon.sources.files import ImageFilesSource, VideoFileSource
+    from gesture_teleop.daemon.sources.network import NetworkCameraSource
+
+# The sources that read images load OpenCV (and its FFmpeg) on first use only, so a trace
+# replay or a configuration error never pays for it (PEP 562).
+_IMAGE_SOURCES = {
+    "CameraSource": "camera",
+    "ImageFilesSource": "files",
+    "VideoFileSource": "files",
+    "NetworkCameraSource": "network",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _IMAGE_SOURCES.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)
+
 
 __all__ = [
     "CameraSource",
@@ -88,11 +110,17 @@ def open_source(spec: str | Path, **options: Any) -> FrameSource:
     device = parse_camera_spec(text)
     try:
         if device is not None:
+            from gesture_teleop.daemon.sources.camera import CameraSource
+
             return CameraSource(device, **options)
         if is_network_camera_spec(text):
+            from gesture_teleop.daemon.sources.network import NetworkCameraSource
+
             return NetworkCameraSource(text, **options)
         if text.endswith(".jsonl"):
             return TraceSource(text, **options)
+        from gesture_teleop.daemon.sources.files import ImageFilesSource, VideoFileSource
+
         is_pattern = any(ch in text for ch in "*?[")
         path = Path(text)
         if is_pattern or path.is_dir() or path.suffix.lower() in IMAGE_SUFFIXES:

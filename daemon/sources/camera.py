@@ -11,7 +11,6 @@ reopen). Frames of the wrong shape or empty ones raise :class:`CorruptFrame`; mo
 
 from __future__ import annotations
 
-import re
 import threading
 import time
 from pathlib import Path
@@ -25,18 +24,6 @@ from gesture_teleop.daemon.sources.base import (
     FrameSource,
     SourceConfigError,
 )
-
-_CAMERA_SPEC = re.compile(r"^(?:camera:)?(\d+)$")
-
-
-def parse_camera_spec(spec: str) -> int | str | None:
-    """``camera:N`` / ``N`` -> N; ``/dev/videoN`` (or any /dev path) -> the path; else None."""
-    match = _CAMERA_SPEC.match(spec)
-    if match:
-        return int(match.group(1))
-    if spec.startswith("/dev/"):
-        return spec
-    return None
 
 
 class GrabbedCapture(FrameSource):

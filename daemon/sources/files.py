@@ -16,8 +16,7 @@ import cv2
 import numpy as np
 from gesture_teleop.daemon.perception.types import Frame
 from gesture_teleop.daemon.sources.base import CorruptFrame, FrameSource, SourceConfigError
-
-IMAGE_SUFFIXES = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"})
+from gesture_teleop.daemon.sources.specs import IMAGE_SUFFIXES
 
 
 def _resize_to(width: int | None, height: int | None) -> tuple[int, int] | None:

@@ -19,13 +19,7 @@ from urllib.parse import urlsplit, urlunsplit
 import cv2
 from gesture_teleop.daemon.sources.base import SourceConfigError
 from gesture_teleop.daemon.sources.camera import GrabbedCapture
-
-NETWORK_SCHEMES = ("http", "https", "rtsp")
-
-
-def is_network_camera_spec(spec: str) -> bool:
-    scheme, sep, _ = spec.partition("://")
-    return bool(sep) and scheme.lower() in NETWORK_SCHEMES
+from gesture_teleop.daemon.sources.specs import NETWORK_SCHEMES
 
 
 def redact_url(url: str) -> str:
