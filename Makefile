@@ -54,16 +54,18 @@ format: venv
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-# The pure CPU unit tests (marker `parallel`, tests/conftest.py) on both cores, a file per
-# worker; then the rest one test at a time, so nothing that measures wall time or runs
-# real-time processes shares the CPU with another test. Both runs always run.
+# Two passes, each on both cores (pytest-xdist): the pure CPU unit tests (marker `parallel`),
+# a file per worker; then the rest, where one worker runs the tests that run real-time
+# processes or measure the clock, one at a time as in a serial run, and the other runs the
+# light ones (CPU work on fixed inputs) beside them; a test marked `exclusive` runs alone
+# (tests/conftest.py). Both passes always run.
 test: setup lint
 	@$(BIN)/python -m compileall -q -j 0 $(OWN_CODE) >/dev/null
 	@status=0; \
 	echo "$(BIN)/pytest -n 2 --dist loadfile -m parallel tests/unit"; \
 	$(BIN)/pytest -n 2 --dist loadfile -m parallel tests/unit || status=$$?; \
-	echo "$(BIN)/pytest -m 'not parallel'"; \
-	$(BIN)/pytest -m "not parallel" || status=$$?; \
+	echo "$(BIN)/pytest -n 2 --dist loadgroup -m 'not parallel'"; \
+	$(BIN)/pytest -n 2 --dist loadgroup -m "not parallel" || status=$$?; \
 	exit $$status
 
 demo: setup
