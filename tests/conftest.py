@@ -44,6 +44,7 @@ SERIAL_UNIT = {
 LIGHT = (
     "tests/integration/classifier/test_classify_command.py",
     "tests/integration/classifier/test_classify_rows.py",
+    "tests/integration/classifier/test_enrol_command.py",
     "tests/integration/classifier/test_shipped_model_accuracy.py",
     "tests/integration/daemon/test_daemon_deploy.py",
     "tests/integration/operator/",
@@ -65,15 +66,14 @@ EXCLUSIVE = (
     "tests/hil/test_hil_husky.py",
     "tests/hil/test_hil_kinova.py",
     "tests/hil/test_hil_stretch.py",
-    "tests/integration/classifier/test_enrol_command.py",  # training: numpy on both cores
-    "tests/integration/daemon/test_daemon_service.py",
+    "tests/integration/daemon/test_daemon_service.py::test_ready_watchdog_status_then_sigterm",
+    "tests/integration/daemon/test_daemon_service.py::test_stalled_loop_stops_watchdog_pings",
     "tests/integration/daemon/test_memory_deny_write_execute.py",
     "tests/integration/daemon/test_model_variant_auto_daemon.py",
     "tests/integration/perception/test_model_variant_auto.py",
     "tests/integration/protocol/test_flood.py",
     "tests/unit/daemon/test_daemon_feeds.py",
     "tests/unit/daemon/test_daemon_loop.py",
-    "tests/unit/perception/test_frame_sources.py",
     "tests/unit/sim/test_sim_safety.py",
 )
 

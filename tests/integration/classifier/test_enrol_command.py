@@ -52,7 +52,8 @@ keys = [{ t = 3.3, x = 0.55, y = 0.55 }, { t = 9.4, rotate = -4.0 }]
 
 def _enrol(*args: str, xdg: Path) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "gesture_teleop.daemon.cli", "enrol", *args, "--no-progress"]
-    env = {**os.environ, "XDG_DATA_HOME": str(xdg)}
+    # one BLAS thread: `make test` runs this beside a real-time test (tests/conftest.py)
+    env = {**os.environ, "XDG_DATA_HOME": str(xdg), "OPENBLAS_NUM_THREADS": "1"}
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
 
 
