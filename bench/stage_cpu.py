@@ -42,6 +42,9 @@ STAGES = (
     ("gesture_teleop.daemon.perception.parallel_hands", None, "mp_image"),
     ("gesture_teleop.daemon.perception.parallel_hands", "_Slot", "infer"),
     ("gesture_teleop.daemon.perception.parallel_hands", None, "_hand_of"),
+    ("gesture_teleop.daemon.perception.parallel_hands", None, "_hands_of"),
+    ("gesture_teleop.daemon.perception.parallel_hands", "SerialHandTracker", "_probe"),
+    ("gesture_teleop.daemon.perception.parallel_hands", "SerialHandTracker", "_hand_over"),
     ("gesture_teleop.daemon.perception.parallel_hands", None, "label_hands"),
     ("gesture_teleop.daemon.perception.classifier", "GestureClassifier", "classify_batch"),
     ("gesture_teleop.daemon.perception.classifier", None, "hand_features_batch"),
@@ -100,8 +103,10 @@ def child(argv: list[str]) -> int:
 
     for module_name, class_name, name in STAGES:
         module = importlib.import_module(module_name)
-        owner = getattr(module, class_name) if class_name else module
-        timed(owner, name, f"{class_name}.{name}" if class_name else name)
+        owner = getattr(module, class_name, None) if class_name else module
+        if owner is not None and hasattr(owner, name):  # (a tree without it: an A/B)
+            timed(owner, name, f"{class_name}.{name}" if class_name else name)
+    print(f"TREE {Path(module.__file__).parents[2]}", flush=True)
 
     from gesture_teleop.daemon.loop import TeleopLoop
 
@@ -160,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         video = two_hand_video(args.frames, Path(tmp) / "two_hands.avi")
         bus = Bus.open()
         try:
-            for _ in range(args.repeats):
+            for repeat in range(args.repeats):
                 daemon = ["--transport", "lcm", "--lcm-url", bus.lcm_url, "--source", str(video),
                           "--profile", "husky_vx300", "--no-mirror", "--no-fetch",
                           "--as-fast-as-possible", "--model-variant", args.variant,
@@ -171,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
                 out = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, check=False)
                 for line in out.stdout.splitlines():
                     kind, _, rest = line.partition(" ")
+                    if kind == "TREE" and repeat == 0:
+                        print(f"tree: {rest}")
                     if kind in ("THREAD", "STAGE"):
                         value, *_, label = rest.split()
                         rows[f"{kind.lower()} {label}"].append(float(value))

@@ -127,30 +127,46 @@ class _Hand:
     box: Box
 
 
+def _hands_of(result, width: int, height: int) -> list[_Hand]:
+    """A landmarker's result -> its hands, in whole-frame coordinates."""
+    hands = []
+    for points, world, categories in zip(
+        result.hand_landmarks, result.hand_world_landmarks, result.handedness, strict=True
+    ):
+        landmarks = landmark_array(points)
+        category = categories[0]
+        hands.append(
+            _Hand(
+                landmarks,
+                landmark_array(world),
+                category.category_name,
+                float(category.score),
+                hand_box(landmarks, width, height),
+            )
+        )
+    return hands
+
+
 def _hand_of(result, width: int, height: int) -> _Hand | None:
     """A num_hands=1 landmarker's result -> its hand, if any."""
-    if not result.hand_landmarks:
-        return None
-    landmarks = landmark_array(result.hand_landmarks[0])
-    category = result.handedness[0][0]
-    return _Hand(
-        landmarks,
-        landmark_array(result.hand_world_landmarks[0]),
-        category.category_name,
-        float(category.score),
-        hand_box(landmarks, width, height),
-    )
+    hands = _hands_of(result, width, height)
+    return hands[0] if hands else None
 
 
 class _Slot:
-    """One hand: a num_hands=1 VIDEO landmarker, tracking or free."""
+    """One hand: a num_hands=1 VIDEO landmarker, tracking or free. (The serial tracker's
+    *pair* is a ``_Slot`` of ``hands`` = all the hands wanted.)"""
 
-    def __init__(self, settings: LandmarkerSettings) -> None:
+    def __init__(self, settings: LandmarkerSettings, hands: int = 1) -> None:
         self._settings = settings
-        self.landmarker = settings.create("video", 1)
+        self._hands = hands
+        self.landmarker = settings.create("video", hands)
         self.timestamps = MonotonicTimestamps()
         self.box: Box | None = None  # the tracked hand's box in the last frame
         self.clean = True  # MediaPipe holds no track in this landmarker
+        # holds a track from before the pair took over (serial tracker): the next call
+        # either keeps a hand there or drops it, so it needs no rebuild (see _hand_over)
+        self.stale = False
 
     @property
     def tracking(self) -> bool:
@@ -159,12 +175,19 @@ class _Slot:
     def free(self, *, clean: bool) -> None:
         self.box = None
         self.clean = clean
+        self.stale = False
+
+    def set_aside(self) -> None:
+        """The pair tracks every hand now: this slot's track goes stale."""
+        self.box = None
+        self.clean = False
+        self.stale = True
 
     def ready_to_search(self) -> None:
         """A landmarker that still holds a track would not search: rebuild it."""
         if not self.clean:
             self.close()
-            self.landmarker = self._settings.create("video", 1)
+            self.landmarker = self._settings.create("video", self._hands)
             self.timestamps = MonotonicTimestamps()
             self.clean = True
 
@@ -181,10 +204,34 @@ class _Slot:
                 rgb[box.y0 : box.y1, box.x0 : box.x1] = 0
         return self.infer(mp_image(rgb), t_ms)
 
+    def only(self, rgb: np.ndarray, keep: Box, t_ms: int):
+        """The frame with everything outside ``keep`` zeroed (a copy)."""
+        shown = np.zeros_like(rgb)
+        shown[keep.y0 : keep.y1, keep.x0 : keep.x1] = rgb[keep.y0 : keep.y1, keep.x0 : keep.x1]
+        return self.infer(mp_image(shown), t_ms)
+
     def close(self) -> None:
         if self.landmarker is not None:
             self.landmarker.close()
             self.landmarker = None
+
+
+class _Frame:
+    """One frame in RGB, and its mp.Image made once, when a tracking call needs it (the
+    tracking slots and the pair share it)."""
+
+    __slots__ = ("_image", "height", "rgb", "t_ms", "width")
+
+    def __init__(self, rgb: np.ndarray, t_ms: int) -> None:
+        self.rgb = rgb
+        self.t_ms = t_ms
+        self.height, self.width = rgb.shape[:2]
+        self._image = None
+
+    def image(self):
+        if self._image is None:
+            self._image = mp_image(self.rgb)
+        return self._image
 
 
 def mp_image(rgb: np.ndarray):
@@ -221,6 +268,7 @@ class SlotHandTracker:
             min_hand_presence_confidence,
             min_tracking_confidence,
         )
+        self._settings = settings
         self.model_path = settings.model_path
         self.mirror = mirror
         self.num_hands = num_hands
@@ -252,13 +300,28 @@ class SlotHandTracker:
         """Hands in one frame; ``t_ms`` is the capture time."""
         if self._closed:
             raise RuntimeError(f"{type(self).__name__} is closed")
-        rgb = to_rgb(image_bgr)
-        height, width = rgb.shape[:2]
+        hands = self._hands(_Frame(to_rgb(image_bgr), t_ms))
+        return label_hands(
+            [h.landmarks for h in hands],
+            [h.world for h in hands],
+            [h.label for h in hands],
+            [h.score for h in hands],
+            self.mirror,
+            self._continuity,
+            t_ms,
+        )
+
+    def _hands(self, frame: _Frame) -> list[_Hand]:
+        return self._slot_hands(frame)
+
+    def _slot_hands(self, frame: _Frame) -> list[_Hand]:
+        """The tracking slots on the frame, and a search if one is due."""
+        rgb, t_ms, width, height = frame.rgb, frame.t_ms, frame.width, frame.height
         tracking = [slot for slot in self._slots if slot.tracking]
         slots: list[_Slot] = []
         jobs: list[tuple[Callable, tuple]] = []
         if tracking:
-            image = mp_image(rgb)
+            image = frame.image()
             slots += tracking
             jobs += [(slot.infer, (image, t_ms)) for slot in tracking]
         searcher = self._searcher(tracking)
@@ -287,16 +350,7 @@ class SlotHandTracker:
             self._search_wait = 0 if new else self.config.search_every - 1
         for slot, hand in kept:
             slot.box = hand.box
-        hands = [hand for _, hand in kept]
-        return label_hands(
-            [h.landmarks for h in hands],
-            [h.world for h in hands],
-            [h.label for h in hands],
-            [h.score for h in hands],
-            self.mirror,
-            self._continuity,
-            t_ms,
-        )
+        return [hand for _, hand in kept]
 
     def _without_duplicates(self, found: list[tuple[_Slot, _Hand]]):
         """Two slots on one hand: keep the one that was tracking it, else the surer one."""
@@ -314,7 +368,7 @@ class SlotHandTracker:
     def reset(self) -> None:
         """Forget every track and handedness continuity (e.g. after a source restart)."""
         for slot in self._slots:
-            if slot.tracking:
+            if slot.tracking or slot.stale:
                 slot.free(clean=False)
         self._search_wait = 0
         self._continuity.reset()
@@ -337,10 +391,116 @@ class SlotHandTracker:
 
 class SerialHandTracker(SlotHandTracker):
     """The slots one after the other on the calling thread (``hand_tracker = "single"``):
-    for a single-core board, where threads could not overlap anything."""
+    for a single-core board, where threads could not overlap anything.
+
+    **The pair.** While every wanted hand is tracked there is nothing to search for, and
+    one ``num_hands``-hand landmarker (*the pair*) tracks them all in one MediaPipe call,
+    as MediaPipe's own tracker does: one call and one hand-off a frame instead of one per
+    hand (bench/stage_cpu.py: the calls' Python side, their dispatcher threads and the
+    graph's per-call work). The slots still do everything else (a hand missing: the
+    search cadence):
+
+    * **slots -> pair.** On a frame after the one whose search found the last hand (all
+      ``num_hands`` tracked by slots, no search), the pair runs too (*the probe*; it does
+      its own palm detection: it tracks fewer hands than it wants). If it finds the same
+      hands (each box overlapping a slot's by ``duplicate_iou``) it tracks alone from the
+      next frame on; the slots' tracks go stale. Else it is tried again
+      ``probe_every`` frames later.
+    * **pair -> slots.** When the pair finds fewer hands, its hands are this frame's
+      output, and in the same frame the slots take over: slot ``i`` gets the frame with
+      everything but hand ``i``'s square blanked (it keeps the hand if its stale track
+      still holds it, else it drops that track and finds the hand by palm detection on
+      the next frame's search), the other slots search with every hand blanked (which
+      clears their stale tracks). A hand not taken over is searched for on the next
+      frame. The pair never runs while a hand is missing, so the cadence holds.
+    """
+
+    probe_every = 30  # frames between two probes that did not find the slots' hands
+
+    def __init__(self, model_path: str | Path, **options) -> None:
+        self._pair: _Slot | None = None
+        super().__init__(model_path, **options)
+        if self.num_hands > 1:
+            self._pair = _Slot(self._settings, self.num_hands)
+        self._pair_on = False
+        self._probe_wait = 0
+        self.pair_frames = 0  # frames tracked by the pair alone (for benchmarks and tests)
+        self.handovers = 0  # pair -> slots
 
     def _run(self, jobs: list[tuple[Callable, tuple]]) -> list:
         return [fn(*args) for fn, args in jobs]
+
+    def _hands(self, frame: _Frame) -> list[_Hand]:
+        if self._pair_on:
+            return self._pair_hands(frame)
+        searches = self.search_runs
+        hands = self._slot_hands(frame)
+        if self._pair is not None and len(hands) == self.num_hands:
+            if self.search_runs != searches:
+                self._probe_wait = 0  # the last hand was just found: probe on the next frame
+            elif self._probe_wait > 0:
+                self._probe_wait -= 1
+            else:
+                self._probe(frame, hands)
+        return hands
+
+    def _probe(self, frame: _Frame, hands: list[_Hand]) -> None:
+        assert self._pair is not None
+        found = _hands_of(self._pair.infer(frame.image(), frame.t_ms), frame.width, frame.height)
+        iou = self.config.duplicate_iou
+        if len(found) == len(hands) and all(
+            any(hand.box.iou(other.box) >= iou for other in found) for hand in hands
+        ):
+            self._pair_on = True
+            for slot in self._slots:
+                slot.set_aside()
+        else:
+            self._probe_wait = self.probe_every
+
+    def _pair_hands(self, frame: _Frame) -> list[_Hand]:
+        assert self._pair is not None
+        self.pair_frames += 1
+        found = _hands_of(self._pair.infer(frame.image(), frame.t_ms), frame.width, frame.height)
+        if len(found) < self.num_hands:
+            self._pair_on = False
+            self._hand_over(frame, found)
+        return found
+
+    def _hand_over(self, frame: _Frame, hands: list[_Hand]) -> None:
+        """The pair lost a hand: the slots take over the ``hands`` it still has."""
+        self.handovers += 1
+        rgb, t_ms, width, height = frame.rgb, frame.t_ms, frame.width, frame.height
+        scale = self.config.mask_scale
+        squares = [square_around(h.box.centre, h.box.side * scale, width, height) for h in hands]
+        jobs: list[tuple[Callable, tuple]] = [
+            (slot.only, (rgb, squares[i], t_ms)) if i < len(hands)
+            else (slot.search, (rgb, squares, t_ms))
+            for i, slot in enumerate(self._slots)
+        ]  # fmt: skip
+        iou = self.config.duplicate_iou
+        missing = False
+        for i, (slot, result) in enumerate(zip(self._slots, self._run(jobs), strict=True)):
+            hand = _hand_of(result, width, height)
+            if hand is None:
+                slot.free(clean=True)  # its stale track dropped
+                missing |= i < len(hands)
+            elif i < len(hands) and hand.box.iou(hands[i].box) >= iou:
+                slot.free(clean=False)
+                slot.box = hand.box  # tracking hand i from here on
+            else:  # not the hand it was shown (or a search hit the pair missed)
+                slot.free(clean=False)  # rebuilt before it searches
+                missing |= i < len(hands)
+        self._search_wait = 0 if missing else self.config.search_every - 1
+
+    def reset(self) -> None:
+        self._pair_on = False
+        self._probe_wait = 0
+        super().reset()
+
+    def close(self) -> None:
+        super().close()
+        if self._pair is not None:
+            self._pair.close()
 
 
 class ParallelHandTracker(SlotHandTracker):

@@ -59,6 +59,18 @@ def test_a_second_hand_is_found_within_the_frame_budget(
     config = ParallelTrackingConfig(search_every=every)
     with tracker_class(model_paths.hand, config=config) as tracker:
         results = _run(tracker, frames)
+        if tracker_class is SerialHandTracker:
+            # with both hands tracked the pair tracks them in one call, and each time the
+            # palm leaves the slots take the fist over: it is never lost...
+            assert tracker.handovers == len(appear) and tracker.pair_frames >= 60
+            seen = [bool(hands) for hands in results]
+            assert seen == [bool(hands) for hands in reference]
+            # ...and the pair's hands are MediaPipe's own
+            both = [(a, b) for a, b in zip(reference, results, strict=True)
+                    if len(a) == len(b) == 2]  # fmt: skip
+            offsets = [np.abs(x.landmarks[:, :2] - y.landmarks[:, :2]).max() * 640
+                       for a, b in both for x, y in zip(a, b, strict=True)]  # fmt: skip
+            assert len(both) >= 60 and np.median(offsets) < 1.0, offsets
     for appeared in appear:
         earliest = _found(reference, appeared)
         assert earliest - appeared <= 1  # MediaPipe sees it on the frame it appears
