@@ -19,6 +19,7 @@ Hands come out sorted Left first, then Right.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -67,6 +68,93 @@ def mp_running_mode(running_mode: RunningMode):
 def landmark_array(points) -> np.ndarray:
     """MediaPipe's list of landmarks -> (21, 3) float32."""
     return np.array([(p.x, p.y, p.z) for p in points], dtype=np.float32)
+
+
+@dataclass(slots=True)
+class LandmarkerHands:
+    """A landmarker's result as arrays: per hand (21, 3) float32 landmarks and world
+    landmarks, MediaPipe's label and its score (the fields of HandLandmarkerResult that
+    the trackers use, with the same values)."""
+
+    landmarks: list[np.ndarray]
+    world: list[np.ndarray]
+    labels: list[str]
+    scores: list[float]
+
+    @classmethod
+    def of(cls, result) -> LandmarkerHands:
+        """From MediaPipe's HandLandmarkerResult."""
+        return cls(
+            [landmark_array(hand) for hand in result.hand_landmarks],
+            [landmark_array(hand) for hand in result.hand_world_landmarks],
+            [h[0].category_name for h in result.handedness],
+            [float(h[0].score) for h in result.handedness],
+        )
+
+
+def _xyz(landmarks_c) -> np.ndarray:
+    """A C array of MpLandmarkC / MpNormalizedLandmarkC -> (n, 3) float32 (a copy)."""
+    n = landmarks_c.landmarks_count
+    pointer = landmarks_c.landmarks
+    item = ctypes.sizeof(pointer._type_)
+    address = ctypes.cast(pointer, ctypes.c_void_p).value
+    buffer = (ctypes.c_char * (n * item)).from_address(address)
+    # x, y, z are the struct's first three floats
+    return np.ndarray((n, 3), np.float32, buffer, strides=(item, 4)).copy()
+
+
+class _ArrayCall:
+    """``detect_for_video`` that reads MediaPipe's C result straight into arrays.
+
+    MediaPipe's own method turns the C result into ~90 Python objects a frame
+    (``HandLandmarkerResult.from_ctypes``: one per landmark) that the trackers turn into
+    arrays again, and frees the result with a second hop to its dispatcher thread. This
+    calls the same C function the same way (through the landmarker's dispatcher, the
+    same status checks) and copies the floats out with numpy; the free needs no thread.
+    It uses the landmarker's private members (mediapipe 1.2.3, pinned in uv.lock):
+    :func:`array_call` returns None where they are not there, and the trackers then use
+    the public method. tests/integration/perception/test_parallel_hands.py checks both
+    give the same values."""
+
+    def __init__(self, impl, result_type, close) -> None:
+        self._impl = impl
+        self._result_type = result_type
+        self._detect = impl._lib.MpHandLandmarkerDetectForVideo
+        self._close = close
+
+    def __call__(self, image, timestamp_ms: int) -> LandmarkerHands:
+        result = self._result_type()
+        self._detect(self._impl._handle, image._image_ptr, None, timestamp_ms,
+                     ctypes.byref(result))  # fmt: skip
+        try:
+            labels, scores = [], []
+            for i in range(result.handedness_count):
+                category = result.handedness[i].categories[0]
+                labels.append(category.category_name.decode("utf-8"))
+                scores.append(category.score)
+            return LandmarkerHands(
+                [_xyz(result.hand_landmarks[i]) for i in range(result.hand_landmarks_count)],
+                [
+                    _xyz(result.hand_world_landmarks[i])
+                    for i in range(result.hand_world_landmarks_count)
+                ],
+                labels,
+                scores,
+            )
+        finally:
+            self._close(ctypes.byref(result))
+
+
+def array_call(impl) -> _ArrayCall | None:
+    """An :class:`_ArrayCall` for MediaPipe HandLandmarker ``impl``, if this mediapipe
+    has the members it needs."""
+    try:
+        from mediapipe.tasks.python.vision import hand_landmarker
+
+        close = impl._lib._lib.MpHandLandmarkerCloseResult
+        return _ArrayCall(impl, hand_landmarker.MpHandLandmarkerResultC, close)
+    except AttributeError:
+        return None
 
 
 def label_hands(
@@ -121,6 +209,7 @@ class QuietLandmarker:
         with quiet_native():
             self._impl = create()
         self._noisy = self.NOISY_FRAMES
+        self._arrays = array_call(self._impl)
 
     def _call(self, method, *args):
         if self._noisy <= 0:
@@ -132,10 +221,18 @@ class QuietLandmarker:
     def detect_for_video(self, image, timestamp_ms: int):
         return self._call(self._impl.detect_for_video, image, timestamp_ms)
 
+    def hands_for_video(self, image, timestamp_ms: int) -> LandmarkerHands:
+        """``detect_for_video`` as :class:`LandmarkerHands` (read from the C result
+        directly where this mediapipe allows it, see :class:`_ArrayCall`)."""
+        if self._noisy > 0 or self._arrays is None:
+            return LandmarkerHands.of(self.detect_for_video(image, timestamp_ms))
+        return self._arrays(image, timestamp_ms)
+
     def detect(self, image):
         return self._call(self._impl.detect, image)
 
     def close(self) -> None:
+        self._arrays = None
         with quiet_native():
             self._impl.close()
 

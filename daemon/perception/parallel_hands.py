@@ -47,10 +47,10 @@ from pathlib import Path
 import numpy as np
 from gesture_teleop.daemon.perception.handedness import HandednessConfig, HandednessTracker
 from gesture_teleop.daemon.perception.hands import (
+    LandmarkerHands,
     LandmarkerSettings,
     MonotonicTimestamps,
     label_hands,
-    landmark_array,
     to_rgb,
 )
 from gesture_teleop.daemon.perception.types import HandObservation
@@ -127,24 +127,14 @@ class _Hand:
     box: Box
 
 
-def _hands_of(result, width: int, height: int) -> list[_Hand]:
-    """A landmarker's result -> its hands, in whole-frame coordinates."""
-    hands = []
-    for points, world, categories in zip(
-        result.hand_landmarks, result.hand_world_landmarks, result.handedness, strict=True
-    ):
-        landmarks = landmark_array(points)
-        category = categories[0]
-        hands.append(
-            _Hand(
-                landmarks,
-                landmark_array(world),
-                category.category_name,
-                float(category.score),
-                hand_box(landmarks, width, height),
-            )
+def _hands_of(result: LandmarkerHands, width: int, height: int) -> list[_Hand]:
+    """A landmarker's hands, in whole-frame coordinates."""
+    return [
+        _Hand(landmarks, world, label, score, hand_box(landmarks, width, height))
+        for landmarks, world, label, score in zip(
+            result.landmarks, result.world, result.labels, result.scores, strict=True
         )
-    return hands
+    ]
 
 
 def _hand_of(result, width: int, height: int) -> _Hand | None:
@@ -191,9 +181,9 @@ class _Slot:
             self.timestamps = MonotonicTimestamps()
             self.clean = True
 
-    def infer(self, image, t_ms: int):
+    def infer(self, image, t_ms: int) -> LandmarkerHands:
         """``image``: a mediapipe.Image (shared by the tracking slots of one frame)."""
-        return self.landmarker.detect_for_video(image, self.timestamps(t_ms))
+        return self.landmarker.hands_for_video(image, self.timestamps(t_ms))
 
     def search(self, rgb: np.ndarray, blanks: list[Box], t_ms: int):
         """Palm detection on the frame with ``blanks`` zeroed (a copy; on this slot's

@@ -95,18 +95,54 @@ def test_a_small_moving_hand_is_kept_on_every_frame(model_paths, shared_data: Pa
     assert np.median(offsets) < 1.0
 
 
-def test_a_hand_that_leaves_is_dropped_and_found_again(model_paths, shared_data: Path) -> None:
+@pytest.mark.parametrize("tracker_class", [ParallelHandTracker, SerialHandTracker])
+def test_a_hand_that_leaves_is_dropped_and_found_again(
+    model_paths, shared_data: Path, tracker_class
+) -> None:
     frames = [_two_hand(f) for f in _frames(shared_data / FINGER_VIDEO, 30)]
     blank = np.zeros_like(frames[0])
     sequence = frames[:10] + [blank] * 5 + frames[10:]
-    with ParallelHandTracker(model_paths.hand) as tracker:
+    with tracker_class(model_paths.hand) as tracker:
         result = _run(tracker, sequence)
         slots_in_use = sum(slot.tracking for slot in tracker._slots)
+        if tracker_class is SerialHandTracker:
+            # both hands found (frames 0, 1), the pair probed (2) and alone from frame 3
+            # until both left; again from the frame after both were found again
+            assert tracker.handovers == 1 and tracker._pair_on
+            assert tracker.pair_frames == (10 - 3 + 1) + (len(sequence) - 18)
+            slots_in_use = 2
     assert len(result[0]) == 1 and all(len(h) == 2 for h in result[1:10])
     assert all(len(h) == 0 for h in result[10:15])
     # found again one hand per frame: one on the first frame back, both from the second
     assert len(result[15]) == 1 and all(len(h) == 2 for h in result[16:])
     assert slots_in_use == 2
+
+
+def test_hands_read_from_the_c_result_are_mediapipes_own(model_paths, shared_data) -> None:
+    """The trackers' array read of MediaPipe's C result (hands._ArrayCall) gives exactly
+    what its public detect_for_video gives: every landmark, label and score."""
+    from gesture_teleop.daemon.perception.hands import LandmarkerHands, LandmarkerSettings
+    from gesture_teleop.daemon.perception.parallel_hands import mp_image, to_rgb
+
+    frames = [_two_hand(f) for f in _frames(shared_data / FINGER_VIDEO, 8)]
+    settings = LandmarkerSettings(model_paths.hand)
+    public, arrays = settings.create("video", 2), settings.create("video", 2)
+    try:
+        assert arrays._arrays is not None  # this mediapipe has what the array read needs
+        hands = 0
+        for i, frame in enumerate(frames):
+            image = mp_image(to_rgb(frame))
+            a = LandmarkerHands.of(public.detect_for_video(image, i * 33))
+            b = arrays.hands_for_video(image, i * 33)
+            assert (a.labels, a.scores) == (b.labels, b.scores)
+            for x, y in zip(a.landmarks + a.world, b.landmarks + b.world, strict=True):
+                assert y.dtype == np.float32 and y.shape == (21, 3)
+                np.testing.assert_array_equal(x, y)
+            hands += len(b.landmarks)
+        assert hands >= 2 * len(frames) - 2  # (past the first, noisy frames: the array read)
+    finally:
+        public.close()
+        arrays.close()
 
 
 def test_mirror_swaps_the_labels(model_paths, shared_data: Path) -> None:
