@@ -154,18 +154,16 @@ class HandednessTracker:
         # every distance once (math.dist on 2-vectors: a few µs per frame instead of the
         # ~50 µs of np.linalg.norm calls in the loops below)
         dist = [[math.dist(c, t.centre) for t in tracks] for c in centres]
+        gate = self.config.max_jump
         for dets in itertools.permutations(range(len(centres)), k):
             for trks in itertools.permutations(range(len(tracks)), k):
-                close = [
-                    (d, t)
-                    for d, t in zip(dets, trks, strict=True)
-                    if dist[d][t] <= self.config.max_jump
-                ]
-                pairs = {d: tracks[t] for d, t in close}
+                close = [(d, t) for d, t in zip(dets, trks) if dist[d][t] <= gate]  # noqa: B905
+                if len(close) < len(best):
+                    continue
                 cost = sum(dist[d][t] for d, t in close)
-                # Prefer more matches, then lower cost.
-                if len(pairs) > len(best) or (len(pairs) == len(best) and cost < best_cost):
-                    best, best_cost = pairs, cost
+                # Prefer more matches, then lower cost (the first of equals).
+                if len(close) > len(best) or cost < best_cost:
+                    best, best_cost = {d: tracks[t] for d, t in close}, cost
         return best
 
     def _update(

@@ -169,7 +169,7 @@ def label_hands(
     """Per-hand arrays + MediaPipe's labels -> operator-labelled observations kept stable
     by ``continuity``, sorted Left first."""
     labels = [operator_label(name, mirror=mirror) for name in mediapipe_labels]
-    centres = [lm[:, :2].mean(axis=0) for lm in landmarks]
+    centres = [np.add.reduce(lm[:, :2], axis=0) / len(lm) for lm in landmarks]  # = .mean()
     labels = continuity.assign(labels, scores, centres, float(t_ms))
     hands = [
         HandObservation(

@@ -39,6 +39,7 @@ operator-labelled hands in normalized image coordinates, Left first.
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -102,9 +103,16 @@ class Box:
 
 
 def hand_box(landmarks: np.ndarray, width: int, height: int) -> Box:
-    """The pixel box of a hand's landmarks (normalized image coordinates)."""
-    x, y = landmarks[:, 0] * width, landmarks[:, 1] * height
-    return Box(int(x.min()), int(y.min()), int(np.ceil(x.max())) + 1, int(np.ceil(y.max())) + 1)
+    """The pixel box of a hand's landmarks (normalized image coordinates, float32)."""
+    xy = landmarks[:, :2]
+    size = np.array((width, height), xy.dtype)
+    # min/max of the scaled coordinates = the scaled min/max (rounding is monotonic): two
+    # reductions instead of four, and the ceiling of an exact float
+    (x0, y0), (x1, y1) = (
+        (np.minimum.reduce(xy) * size).tolist(),
+        (np.maximum.reduce(xy) * size).tolist(),
+    )
+    return Box(int(x0), int(y0), math.ceil(x1) + 1, math.ceil(y1) + 1)
 
 
 def square_around(centre: np.ndarray, side: float, width: int, height: int) -> Box:
