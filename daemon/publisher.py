@@ -11,11 +11,8 @@ carries ``EStop(engaged=True)`` again, so a robot that missed it (or restarted) 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import logging
-import operator
 from collections import defaultdict
-from collections.abc import Callable
 
 from gesture_teleop.daemon.policy.base import Commands
 from gesture_teleop.daemon.robotlink import RobotLink
@@ -23,18 +20,6 @@ from gesture_teleop.protocol.messages import EStop, Message
 from gesture_teleop.protocol.transports.base import Transport
 
 log = logging.getLogger(__name__)
-
-
-@functools.cache
-def _restamper(kind: type) -> Callable[[Message, int, int], Message]:
-    """``dataclasses.replace(msg, seq=..., stamp_us=...)`` for messages of ``kind``, as
-    one constructor call (every command goes through it, six a frame; replace looks the
-    fields up again on every call). The same message: every other field as it was."""
-    names = [f.name for f in dataclasses.fields(kind) if f.init]
-    if names[-2:] != ["seq", "stamp_us"] or len(names) < 4:
-        return lambda msg, seq, stamp_us: dataclasses.replace(msg, seq=seq, stamp_us=stamp_us)
-    others = operator.attrgetter(*names[:-2])
-    return lambda msg, seq, stamp_us: kind(*others(msg), seq, stamp_us)
 
 
 class Publisher:
@@ -59,7 +44,7 @@ class Publisher:
         self._seq[kind] = (seq + 1) & 0xFFFFFFFF
         stamp_us = max(stamp_us, self._stamp[kind])
         self._stamp[kind] = stamp_us
-        return _restamper(kind)(msg, seq, stamp_us)
+        return dataclasses.replace(msg, seq=seq, stamp_us=stamp_us)
 
     def _failed(self, exc: Exception) -> None:
         self.errors += 1

@@ -191,21 +191,3 @@ def test_paced_frames_go_out_when_processed_not_on_a_drifting_command_clock(tmp_
     p90 = latency_ms[int(0.9 * len(latency_ms))]
     assert 15.0 <= median < 22.0, latency_ms
     assert p90 < 28.0, latency_ms
-
-
-def test_the_publishers_restamp_is_dataclasses_replace() -> None:
-    """Publisher.stamp's one-call copy (daemon/publisher.py) gives the same message as
-    dataclasses.replace for every message type, every other field kept."""
-    import dataclasses
-
-    from gesture_teleop.daemon.publisher import _restamper
-
-    from tests.unit.protocol.samples import golden_messages
-
-    samples = list(golden_messages().values())
-    assert len({type(m) for m in samples}) >= 8
-    for msg in samples:
-        for seq, stamp_us in ((0, 0), (7, 1_765_000_000_999_000), (0xFFFFFFFF, 1)):
-            copy = _restamper(type(msg))(msg, seq, stamp_us)
-            assert copy == dataclasses.replace(msg, seq=seq, stamp_us=stamp_us)
-            assert type(copy) is type(msg) and copy is not msg
