@@ -157,6 +157,12 @@ def array_call(impl) -> _ArrayCall | None:
         return None
 
 
+def hand_centre(landmarks: np.ndarray) -> np.ndarray:
+    """The mean of the landmarks' (x, y): ``landmarks[:, :2].mean(axis=0)``, the same
+    value without the wrapper of ``.mean()`` (every hand of every frame)."""
+    return np.add.reduce(landmarks[:, :2], axis=0) / len(landmarks)
+
+
 def label_hands(
     landmarks: list[np.ndarray],
     world: list[np.ndarray],
@@ -169,7 +175,7 @@ def label_hands(
     """Per-hand arrays + MediaPipe's labels -> operator-labelled observations kept stable
     by ``continuity``, sorted Left first."""
     labels = [operator_label(name, mirror=mirror) for name in mediapipe_labels]
-    centres = [np.add.reduce(lm[:, :2], axis=0) / len(lm) for lm in landmarks]  # = .mean()
+    centres = [hand_centre(lm) for lm in landmarks]
     labels = continuity.assign(labels, scores, centres, float(t_ms))
     hands = [
         HandObservation(
