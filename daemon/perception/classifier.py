@@ -203,13 +203,14 @@ class GestureClassifier:
         """Top class per row, or NONE (with the None-class probability) below threshold."""
         out = []
         none_index = self.classes.index(Gesture.NONE) if Gesture.NONE in self.classes else None
-        for row in np.atleast_2d(probabilities):
-            k = int(row.argmax())
+        rows = np.atleast_2d(probabilities)
+        # as Python floats in two calls (the same values; a frame has one row per hand)
+        for row, k in zip(rows.tolist(), rows.argmax(axis=1).tolist(), strict=True):
             if self.classes[k] is Gesture.NONE or row[k] < self.threshold:
-                score = float(row[none_index]) if none_index is not None else 1.0 - float(row[k])
+                score = row[none_index] if none_index is not None else 1.0 - row[k]
                 out.append((Gesture.NONE, score))
             else:
-                out.append((self.classes[k], float(row[k])))
+                out.append((self.classes[k], row[k]))
         return out
 
     def classify_batch(
@@ -219,6 +220,10 @@ class GestureClassifier:
         ratio of normalised landmarks; without it, it is estimated from world landmarks."""
         if not hands:
             return []
+        if image_size is not None and image_size[0] > 0 and image_size[1] > 0:
+            fast = self._classify_sized(hands, image_size)
+            if fast is not None:
+                return fast
         valid = [
             np.shape(h.landmarks) == (21, 3) and bool(np.all(np.isfinite(h.landmarks)))
             for h in hands
@@ -229,6 +234,24 @@ class GestureClassifier:
         good = [h for h, ok in zip(hands, valid, strict=True) if ok]
         decided = iter(self.decide(self.probabilities(good, image_size)) if good else [])
         return [next(decided) if ok else (Gesture.NONE, 0.0) for ok in valid]
+
+    def _classify_sized(
+        self, hands: Sequence[HandObservation], image_size: tuple[int, int]
+    ) -> list[tuple[Gesture, float]] | None:
+        """:meth:`classify_batch` of well-formed hands in an image of known size (every
+        live frame) with the hands stacked once: the same values as the per-hand path
+        (``to_pixel_units`` is one elementwise product, here on the stack); None when a
+        hand is not a finite (21, 3) set, for the per-hand path to sort out."""
+        landmarks = [h.landmarks for h in hands]
+        if any(np.shape(lm) != (21, 3) for lm in landmarks):
+            return None
+        stack = np.array(landmarks, dtype=float)
+        if not np.isfinite(stack).all():
+            return None
+        aspect = image_size[0] / image_size[1]
+        points = stack * np.array([aspect, 1.0, aspect])
+        right = np.array([(h.handedness == "Right") != self.mirrored_image for h in hands])
+        return self.decide(self.probabilities_points(points, right, np.ones(len(hands), bool)))
 
     def classify(
         self, hand: HandObservation, image_size: tuple[int, int] | None = None

@@ -101,6 +101,26 @@ def test_batch_matches_single(classifier, shared_data: Path) -> None:
     assert classifier.classify_batch([]) == []
 
 
+def test_a_frames_hands_are_classified_exactly_as_one_by_one(classifier, shared_data) -> None:
+    """classify_batch's stacked path for an image of known size (every live frame) gives
+    the per-hand path's gestures and scores exactly, float32 landmarks as the trackers
+    give them or float64; a broken hand among them takes the per-hand path."""
+    hands = list(_mediapipe_hands(shared_data).values())
+    rng = np.random.default_rng(3)
+    hands += [HandObservation(h.handedness, (h.landmarks + rng.normal(0, 0.02, (21, 3)))
+                              .astype(np.float32), h.world_landmarks)
+              for h in hands for _ in range(5)]  # fmt: skip
+    for size in ((640, 480), (1280, 720), (480, 640)):
+        for i in range(0, len(hands) - 1, 2):
+            pair = hands[i : i + 2]
+            expected = classifier.decide(classifier.probabilities(pair, size))
+            assert classifier.classify_batch(pair, size) == expected
+            assert all(type(score) is float for _, score in expected)
+    bad = HandObservation("Right", np.full((21, 3), np.nan, np.float32))
+    got = classifier.classify_batch([hands[0], bad], (640, 480))
+    assert got == [classifier.classify(hands[0], (640, 480)), (Gesture.NONE, 0.0)]
+
+
 def test_save_load_round_trip(classifier, tmp_path: Path) -> None:
     path = tmp_path / "w.npz"
     classifier.save(path)
