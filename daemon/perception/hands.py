@@ -51,9 +51,62 @@ def to_rgb(image_bgr: np.ndarray) -> np.ndarray:
 
 def to_mp_image(image_bgr: np.ndarray):
     """BGR uint8 HxWx3 (OpenCV order) -> mediapipe.Image (SRGB)."""
-    import mediapipe as mp
+    return mp_image(to_rgb(image_bgr))
 
-    return mp.Image(image_format=mp.ImageFormat.SRGB, data=to_rgb(image_bgr))
+
+class _ImageMaker:
+    """``mediapipe.Image(SRGB, rgb)`` without re-registering the C library's ~20
+    function signatures on every image, which its constructor does (half of its Python
+    time, ~0.05 ms a frame here): the same C call, ``MpImageCreateFromUint8Data`` (a copy
+    of the pixels into MediaPipe's own image), into an Image made without its
+    constructor. Uses mediapipe's private members (1.2.3, pinned): :func:`mp_image`
+    falls back to the constructor where they are missing."""
+
+    def __init__(self) -> None:
+        from mediapipe.tasks.python.core import mediapipe_c_bindings, mediapipe_c_utils
+        from mediapipe.tasks.python.vision.core import image as image_module
+
+        self._image_type = image_module.Image
+        self._lib = mediapipe_c_bindings.load_raw_library(image_module._CTYPES_SIGNATURES)
+        self._create = self._lib.MpImageCreateFromUint8Data
+        self._free_error = self._lib.MpErrorFree
+        self._handle_status = mediapipe_c_utils.handle_status
+        self._srgb = int(image_module.ImageFormat.SRGB)
+
+    def __call__(self, rgb: np.ndarray):
+        image = self._image_type.__new__(self._image_type)
+        image._lib = self._lib
+        image._image_ptr = ctypes.c_void_p()  # (freed by Image.__del__)
+        error = ctypes.c_char_p()
+        height, width = rgb.shape[:2]
+        status = self._create(self._srgb, width, height,
+                              rgb.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)), rgb.size,
+                              ctypes.byref(image._image_ptr), ctypes.byref(error))  # fmt: skip
+        try:
+            self._handle_status(status, error)
+        finally:
+            if error.value is not None:
+                self._free_error(error)
+        return image
+
+
+_image_maker: _ImageMaker | None = None
+_image_maker_failed = False
+
+
+def mp_image(rgb: np.ndarray):
+    """RGB uint8 HxWx3 -> mediapipe.Image (SRGB), a copy of the pixels."""
+    global _image_maker, _image_maker_failed
+    if _image_maker is None and not _image_maker_failed:
+        try:
+            _image_maker = _ImageMaker()
+        except (ImportError, AttributeError):
+            _image_maker_failed = True
+    if _image_maker is None or not rgb.flags.c_contiguous or rgb.dtype != np.uint8:
+        import mediapipe as mp
+
+        return mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb)
+    return _image_maker(rgb)
 
 
 def mp_running_mode(running_mode: RunningMode):

@@ -52,6 +52,7 @@ from gesture_teleop.daemon.perception.hands import (
     LandmarkerSettings,
     MonotonicTimestamps,
     label_hands,
+    mp_image,
     to_rgb,
 )
 from gesture_teleop.daemon.perception.types import HandObservation
@@ -230,12 +231,6 @@ class _Frame:
         if self._image is None:
             self._image = mp_image(self.rgb)
         return self._image
-
-
-def mp_image(rgb: np.ndarray):
-    import mediapipe as mp
-
-    return mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb)
 
 
 class SlotHandTracker:

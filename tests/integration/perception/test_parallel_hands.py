@@ -120,7 +120,10 @@ def test_a_hand_that_leaves_is_dropped_and_found_again(
 
 def test_hands_read_from_the_c_result_are_mediapipes_own(model_paths, shared_data) -> None:
     """The trackers' array read of MediaPipe's C result (hands._ArrayCall) gives exactly
-    what its public detect_for_video gives: every landmark, label and score."""
+    what its public detect_for_video gives: every landmark, label and score; and their
+    images (hands.mp_image) are the public constructor's."""
+    import mediapipe as mp
+    from gesture_teleop.daemon.perception import hands as hands_module
     from gesture_teleop.daemon.perception.hands import LandmarkerHands, LandmarkerSettings
     from gesture_teleop.daemon.perception.parallel_hands import mp_image, to_rgb
 
@@ -131,8 +134,12 @@ def test_hands_read_from_the_c_result_are_mediapipes_own(model_paths, shared_dat
         assert arrays._arrays is not None  # this mediapipe has what the array read needs
         hands = 0
         for i, frame in enumerate(frames):
-            image = mp_image(to_rgb(frame))
-            a = LandmarkerHands.of(public.detect_for_video(image, i * 33))
+            rgb = to_rgb(frame)
+            image, reference = mp_image(rgb), mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb)
+            assert hands_module._image_maker is not None  # (the fast constructor)
+            assert (image.width, image.height, image.channels) == (640, 480, 3)
+            np.testing.assert_array_equal(image.numpy_view(), reference.numpy_view())
+            a = LandmarkerHands.of(public.detect_for_video(reference, i * 33))
             b = arrays.hands_for_video(image, i * 33)
             assert (a.labels, a.scores) == (b.labels, b.scores)
             for x, y in zip(a.landmarks + a.world, b.landmarks + b.world, strict=True):
