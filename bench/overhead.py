@@ -110,6 +110,11 @@ def _proc_cpu(path: str, tick: int) -> float:
     return (int(fields[11]) + int(fields[12])) / tick
 
 
+def _minor_faults(path: str) -> int:
+    """Page faults without I/O (fresh pages: the allocator's doing, daemon/allocator.py)."""
+    return int(Path(path).read_text().rsplit(")", 1)[1].split()[7])
+
+
 def _threads(pid: int, tick: int) -> dict[int, tuple[str, float]]:
     out = {}
     try:
@@ -143,6 +148,7 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
     pid = proc.pid  # `ip netns exec` execs the program in place
     began = time.monotonic()
     cpu0 = cpu1 = t0 = t1 = None
+    faults0 = faults1 = 0
     at_start: dict[int, tuple[str, float]] = {}
     last: dict[int, tuple[str, float]] = {}
     next_threads = 0.0
@@ -164,8 +170,10 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
         try:
             if cpu0 is None and RUNNING_RE.search(text):
                 cpu0, at_start, t0 = _proc_cpu(f"/proc/{pid}/stat", tick), _threads(pid, tick), now
+                faults0 = _minor_faults(f"/proc/{pid}/stat")
             elif cpu0 is not None and cpu1 is None and STOPPED_RE.search(text):
                 cpu1, t1 = _proc_cpu(f"/proc/{pid}/stat", tick), now
+                faults1 = _minor_faults(f"/proc/{pid}/stat")
                 last.update(_threads(pid, tick))
             elif cpu0 is not None and cpu1 is None and now >= next_threads:
                 last.update(_threads(pid, tick))
@@ -193,6 +201,7 @@ def measure(argv: list[str], log: Path, bus=None, timeout_s: float = 600.0) -> d
         cpu_ms_per_frame_to_exit=to_exit * 1e3 / frames,
         fps=frames / wall,
         threads_ms_per_frame={k: v * 1e3 / frames for k, v in sorted(groups.items())},
+        minor_faults_per_frame=(faults1 - faults0) / frames if cpu1 is not None else nan,
     )
     return result
 
@@ -220,8 +229,9 @@ def overhead_runs(video: Path, variant: str, repeats: int, work: Path, bus) -> d
             row = measure(argv, work / f"{kind}_{variant}_{i}.log", bus)
             rows[kind].append(row)
             print(f"  #{i} {variant} {kind:8s}: {row['cpu_ms_per_frame']:.2f} ms CPU/frame, "
-                  f"{row['fps']:.1f} fps, {row['frames']} frames, threads "
-                  f"{row.get('threads_ms_per_frame')}", flush=True)  # fmt: skip
+                  f"{row['fps']:.1f} fps, {row['frames']} frames, "
+                  f"{row.get('minor_faults_per_frame', float('nan')):.0f} minor faults/frame, "
+                  f"threads {row.get('threads_ms_per_frame')}", flush=True)  # fmt: skip
     return summarise(rows)
 
 

@@ -113,12 +113,19 @@ def child(argv: list[str]) -> int:
     threads: dict[str, dict[int, tuple[str, float]]] = {}
     run = TeleopLoop.run
 
+    faults: dict[str, int] = {}
+
+    def minor_faults() -> int:  # the process's page faults without I/O (fresh pages)
+        return int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[7])
+
     def run_measured(self):
         threads["start"] = _per_thread()
+        faults["start"] = minor_faults()
         try:
             return run(self)
         finally:
             threads["end"] = _per_thread()
+            faults["end"] = minor_faults()
 
     TeleopLoop.run = run_measured
     from gesture_teleop.daemon.cli import main
@@ -134,6 +141,8 @@ def child(argv: list[str]) -> int:
             groups[re.sub(r"\d+", "N", name)] += cpu - start.get(tid, (name, 0.0))[1]
         for group, cpu in sorted(groups.items()):
             print(f"THREAD {cpu * 1e3 / frames:8.3f} {group}")
+        if faults:
+            print(f"THREAD {(faults['end'] - faults['start']) / frames:8.3f} minor-faults")
         for _, class_name, name in STAGES:
             label = f"{class_name}.{name}" if class_name else name
             if calls[label]:

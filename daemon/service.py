@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 from gesture_teleop.common.errors import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, report
 from gesture_teleop.common.notify import Notifier
 from gesture_teleop.daemon import native_log
+from gesture_teleop.daemon.allocator import steady_heap
 from gesture_teleop.daemon.config import (
     MAX_FRAME_TIMEOUT_S,
     ConfigError,
@@ -211,6 +212,7 @@ def run_service(
     setup_logging(config.service.log_level, environ)
     # before any model or camera: native libraries' output to our log (daemon/native_log.py)
     native_log.configure(verbose=config.service.log_level == "debug")
+    steady_heap()  # before the first frame (daemon/allocator.py)
     signal_flags = SignalFlags().install()  # early: a SIGTERM during start-up still stops cleanly
     fatal: FatalSignal | None = None
     try:
