@@ -9,7 +9,8 @@ whose stages are timed with ``time.thread_time()`` on the main thread: each row 
 that thread spent inside that function (inclusive: a caller's row contains its callees'),
 divided by the frames. Per-thread CPU (``/proc/self/task``) at the end of the loop splits the
 rest: MediaPipe's graph (``drishti``), each Python thread by name, and the unnamed native
-threads (codec, OpenCV and LiteRT pools). The clock calls cost about 1 us each, a few tens of
+threads (codec, OpenCV and LiteRT pools), and the process's minor page faults per frame
+(fresh pages: see daemon/allocator.py). The clock calls cost about 1 us each, a few tens of
 us per frame in all; rows are exact, not sampled, so an A/B of two trees (``PYTHONPATH``) can
 be read row by row even on a loaded machine. bench/overhead.py gives the ratio to bare
 MediaPipe; this gives the reasons.

@@ -7,7 +7,8 @@ GIL while it infers, so two landmarkers can run at once. A *slot tracker* has on
 per hand: a ``num_hands=1`` HandLandmarker in VIDEO mode. ``ParallelHandTracker`` runs
 the slots concurrently (a two-hand frame costs about one hand's time, bench/e2e.py);
 ``SerialHandTracker`` runs them one after the other on the calling thread (single-core
-boards: no thread hand-offs).
+boards: no thread hand-offs), and while every wanted hand is tracked hands them all to one
+``num_hands`` landmarker, one MediaPipe call a frame (*the pair*, see its docstring).
 
 Per frame:
 
