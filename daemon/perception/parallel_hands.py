@@ -153,6 +153,16 @@ def _hand_of(result, width: int, height: int) -> _Hand | None:
     return hands[0] if hands else None
 
 
+def _distinct(hands: list[_Hand], iou: float) -> list[_Hand]:
+    """``hands`` without the less sure of two that overlap by ``iou`` (one hand tracked
+    twice), in their order when there are none."""
+    kept: list[_Hand] = []
+    for hand in sorted(hands, key=lambda h: -h.score):
+        if all(hand.box.iou(other.box) < iou for other in kept):
+            kept.append(hand)
+    return hands if len(kept) == len(hands) else kept
+
+
 class _Slot:
     """One hand: a num_hands=1 VIDEO landmarker, tracking or free. (The serial tracker's
     *pair* is a ``_Slot`` of ``hands`` = all the hands wanted.)"""
@@ -455,6 +465,7 @@ class SerialHandTracker(SlotHandTracker):
         assert self._pair is not None
         self.pair_frames += 1
         found = _hands_of(self._pair.infer(frame.image(), frame.t_ms), frame.width, frame.height)
+        found = _distinct(found, self.config.duplicate_iou)  # as the slots' duplicates
         if len(found) < self.num_hands:
             self._pair_on = False
             self._hand_over(frame, found)

@@ -30,3 +30,18 @@ def test_hand_box_and_centre_are_the_plain_definitions() -> None:
         assert hand_box(lm, width, height) == plain
         centre, mean = hand_centre(lm), lm[:, :2].mean(axis=0)
         assert centre.dtype == mean.dtype and np.array_equal(centre, mean)
+
+
+def test_the_pair_drops_a_hand_tracked_twice() -> None:
+    """The serial tracker's pair keeps the surer of two overlapping hands (as the slots
+    do), and the pair's order when nothing overlaps."""
+    from gesture_teleop.daemon.perception.parallel_hands import _distinct, _Hand
+
+    def hand(score: float, box: Box) -> _Hand:
+        return _Hand(np.zeros((21, 3), np.float32), None, "Left", score, box)
+
+    left, twice, right = (hand(0.9, Box(0, 0, 100, 100)), hand(0.8, Box(10, 10, 105, 105)),
+                          hand(0.95, Box(300, 0, 400, 100)))  # fmt: skip
+    assert _distinct([twice, left], 0.4) == [left]
+    assert _distinct([left, right], 0.4) == [left, right]
+    assert _distinct([twice, left, right], 0.4) == [right, left]
