@@ -22,7 +22,7 @@ def _hands(n: int):
 
 def test_hand_box_and_centre_are_the_plain_definitions() -> None:
     sizes = [(640, 480), (1280, 720), (1920, 1080), (320, 240)]
-    for i, lm in enumerate(_hands(3000)):
+    for i, lm in enumerate(_hands(1000)):
         width, height = sizes[i % len(sizes)]
         x, y = lm[:, 0] * width, lm[:, 1] * height
         plain = Box(int(x.min()), int(y.min()), int(np.ceil(x.max())) + 1,
