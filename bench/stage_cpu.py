@@ -9,7 +9,8 @@ whose stages are timed with ``time.thread_time()`` on the main thread: each row 
 that thread spent inside that function (inclusive: a caller's row contains its callees'),
 divided by the frames. Per-thread CPU (``/proc/self/task``) at the end of the loop splits the
 rest: MediaPipe's graph (``drishti``), each Python thread by name, and the unnamed native
-threads (codec, OpenCV and LiteRT pools). The clock calls cost about 1 us each, a few tens of
+threads (codec, OpenCV and LiteRT pools), and the process's minor page faults per frame
+(fresh pages: see daemon/allocator.py). The clock calls cost about 1 us each, a few tens of
 us per frame in all; rows are exact, not sampled, so an A/B of two trees (``PYTHONPATH``) can
 be read row by row even on a loaded machine. bench/overhead.py gives the ratio to bare
 MediaPipe; this gives the reasons.
@@ -42,6 +43,9 @@ STAGES = (
     ("gesture_teleop.daemon.perception.parallel_hands", None, "mp_image"),
     ("gesture_teleop.daemon.perception.parallel_hands", "_Slot", "infer"),
     ("gesture_teleop.daemon.perception.parallel_hands", None, "_hand_of"),
+    ("gesture_teleop.daemon.perception.parallel_hands", None, "_hands_of"),
+    ("gesture_teleop.daemon.perception.parallel_hands", "SerialHandTracker", "_probe"),
+    ("gesture_teleop.daemon.perception.parallel_hands", "SerialHandTracker", "_hand_over"),
     ("gesture_teleop.daemon.perception.parallel_hands", None, "label_hands"),
     ("gesture_teleop.daemon.perception.classifier", "GestureClassifier", "classify_batch"),
     ("gesture_teleop.daemon.perception.classifier", None, "hand_features_batch"),
@@ -100,20 +104,29 @@ def child(argv: list[str]) -> int:
 
     for module_name, class_name, name in STAGES:
         module = importlib.import_module(module_name)
-        owner = getattr(module, class_name) if class_name else module
-        timed(owner, name, f"{class_name}.{name}" if class_name else name)
+        owner = getattr(module, class_name, None) if class_name else module
+        if owner is not None and hasattr(owner, name):  # (a tree without it: an A/B)
+            timed(owner, name, f"{class_name}.{name}" if class_name else name)
+    print(f"TREE {Path(module.__file__).parents[2]}", flush=True)
 
     from gesture_teleop.daemon.loop import TeleopLoop
 
     threads: dict[str, dict[int, tuple[str, float]]] = {}
     run = TeleopLoop.run
 
+    faults: dict[str, int] = {}
+
+    def minor_faults() -> int:  # the process's page faults without I/O (fresh pages)
+        return int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[7])
+
     def run_measured(self):
         threads["start"] = _per_thread()
+        faults["start"] = minor_faults()
         try:
             return run(self)
         finally:
             threads["end"] = _per_thread()
+            faults["end"] = minor_faults()
 
     TeleopLoop.run = run_measured
     from gesture_teleop.daemon.cli import main
@@ -129,6 +142,8 @@ def child(argv: list[str]) -> int:
             groups[re.sub(r"\d+", "N", name)] += cpu - start.get(tid, (name, 0.0))[1]
         for group, cpu in sorted(groups.items()):
             print(f"THREAD {cpu * 1e3 / frames:8.3f} {group}")
+        if faults:
+            print(f"THREAD {(faults['end'] - faults['start']) / frames:8.3f} minor-faults")
         for _, class_name, name in STAGES:
             label = f"{class_name}.{name}" if class_name else name
             if calls[label]:
@@ -160,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         video = two_hand_video(args.frames, Path(tmp) / "two_hands.avi")
         bus = Bus.open()
         try:
-            for _ in range(args.repeats):
+            for repeat in range(args.repeats):
                 daemon = ["--transport", "lcm", "--lcm-url", bus.lcm_url, "--source", str(video),
                           "--profile", "husky_vx300", "--no-mirror", "--no-fetch",
                           "--as-fast-as-possible", "--model-variant", args.variant,
@@ -171,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
                 out = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, check=False)
                 for line in out.stdout.splitlines():
                     kind, _, rest = line.partition(" ")
+                    if kind == "TREE" and repeat == 0:
+                        print(f"tree: {rest}")
                     if kind in ("THREAD", "STAGE"):
                         value, *_, label = rest.split()
                         rows[f"{kind.lower()} {label}"].append(float(value))

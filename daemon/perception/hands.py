@@ -19,6 +19,7 @@ Hands come out sorted Left first, then Right.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -50,9 +51,62 @@ def to_rgb(image_bgr: np.ndarray) -> np.ndarray:
 
 def to_mp_image(image_bgr: np.ndarray):
     """BGR uint8 HxWx3 (OpenCV order) -> mediapipe.Image (SRGB)."""
-    import mediapipe as mp
+    return mp_image(to_rgb(image_bgr))
 
-    return mp.Image(image_format=mp.ImageFormat.SRGB, data=to_rgb(image_bgr))
+
+class _ImageMaker:
+    """``mediapipe.Image(SRGB, rgb)`` without re-registering the C library's ~20
+    function signatures on every image, which its constructor does (half of its Python
+    time, ~0.05 ms a frame here): the same C call, ``MpImageCreateFromUint8Data`` (a copy
+    of the pixels into MediaPipe's own image), into an Image made without its
+    constructor. Uses mediapipe's private members (1.2.3, pinned): :func:`mp_image`
+    falls back to the constructor where they are missing."""
+
+    def __init__(self) -> None:
+        from mediapipe.tasks.python.core import mediapipe_c_bindings, mediapipe_c_utils
+        from mediapipe.tasks.python.vision.core import image as image_module
+
+        self._image_type = image_module.Image
+        self._lib = mediapipe_c_bindings.load_raw_library(image_module._CTYPES_SIGNATURES)
+        self._create = self._lib.MpImageCreateFromUint8Data
+        self._free_error = self._lib.MpErrorFree
+        self._handle_status = mediapipe_c_utils.handle_status
+        self._srgb = int(image_module.ImageFormat.SRGB)
+
+    def __call__(self, rgb: np.ndarray):
+        image = self._image_type.__new__(self._image_type)
+        image._lib = self._lib
+        image._image_ptr = ctypes.c_void_p()  # (freed by Image.__del__)
+        error = ctypes.c_char_p()
+        height, width = rgb.shape[:2]
+        status = self._create(self._srgb, width, height,
+                              rgb.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)), rgb.size,
+                              ctypes.byref(image._image_ptr), ctypes.byref(error))  # fmt: skip
+        try:
+            self._handle_status(status, error)
+        finally:
+            if error.value is not None:
+                self._free_error(error)
+        return image
+
+
+_image_maker: _ImageMaker | None = None
+_image_maker_failed = False
+
+
+def mp_image(rgb: np.ndarray):
+    """RGB uint8 HxWx3 -> mediapipe.Image (SRGB), a copy of the pixels."""
+    global _image_maker, _image_maker_failed
+    if _image_maker is None and not _image_maker_failed:
+        try:
+            _image_maker = _ImageMaker()
+        except (ImportError, AttributeError):
+            _image_maker_failed = True
+    if _image_maker is None or not rgb.flags.c_contiguous or rgb.dtype != np.uint8:
+        import mediapipe as mp
+
+        return mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb)
+    return _image_maker(rgb)
 
 
 def mp_running_mode(running_mode: RunningMode):
@@ -69,6 +123,99 @@ def landmark_array(points) -> np.ndarray:
     return np.array([(p.x, p.y, p.z) for p in points], dtype=np.float32)
 
 
+@dataclass(slots=True)
+class LandmarkerHands:
+    """A landmarker's result as arrays: per hand (21, 3) float32 landmarks and world
+    landmarks, MediaPipe's label and its score (the fields of HandLandmarkerResult that
+    the trackers use, with the same values)."""
+
+    landmarks: list[np.ndarray]
+    world: list[np.ndarray]
+    labels: list[str]
+    scores: list[float]
+
+    @classmethod
+    def of(cls, result) -> LandmarkerHands:
+        """From MediaPipe's HandLandmarkerResult."""
+        return cls(
+            [landmark_array(hand) for hand in result.hand_landmarks],
+            [landmark_array(hand) for hand in result.hand_world_landmarks],
+            [h[0].category_name for h in result.handedness],
+            [float(h[0].score) for h in result.handedness],
+        )
+
+
+def _xyz(landmarks_c) -> np.ndarray:
+    """A C array of MpLandmarkC / MpNormalizedLandmarkC -> (n, 3) float32 (a copy)."""
+    n = landmarks_c.landmarks_count
+    pointer = landmarks_c.landmarks
+    item = ctypes.sizeof(pointer._type_)
+    address = ctypes.cast(pointer, ctypes.c_void_p).value
+    buffer = (ctypes.c_char * (n * item)).from_address(address)
+    # x, y, z are the struct's first three floats
+    return np.ndarray((n, 3), np.float32, buffer, strides=(item, 4)).copy()
+
+
+class _ArrayCall:
+    """``detect_for_video`` that reads MediaPipe's C result straight into arrays.
+
+    MediaPipe's own method turns the C result into ~90 Python objects a frame
+    (``HandLandmarkerResult.from_ctypes``: one per landmark) that the trackers turn into
+    arrays again, and frees the result with a second hop to its dispatcher thread. This
+    calls the same C function the same way (through the landmarker's dispatcher, the
+    same status checks) and copies the floats out with numpy; the free needs no thread.
+    It uses the landmarker's private members (mediapipe 1.2.3, pinned in uv.lock):
+    :func:`array_call` returns None where they are not there, and the trackers then use
+    the public method. tests/integration/perception/test_parallel_hands.py checks both
+    give the same values."""
+
+    def __init__(self, impl, result_type, close) -> None:
+        self._impl = impl
+        self._result_type = result_type
+        self._detect = impl._lib.MpHandLandmarkerDetectForVideo
+        self._close = close
+
+    def __call__(self, image, timestamp_ms: int) -> LandmarkerHands:
+        result = self._result_type()
+        self._detect(self._impl._handle, image._image_ptr, None, timestamp_ms,
+                     ctypes.byref(result))  # fmt: skip
+        try:
+            labels, scores = [], []
+            for i in range(result.handedness_count):
+                category = result.handedness[i].categories[0]
+                labels.append(category.category_name.decode("utf-8"))
+                scores.append(category.score)
+            return LandmarkerHands(
+                [_xyz(result.hand_landmarks[i]) for i in range(result.hand_landmarks_count)],
+                [
+                    _xyz(result.hand_world_landmarks[i])
+                    for i in range(result.hand_world_landmarks_count)
+                ],
+                labels,
+                scores,
+            )
+        finally:
+            self._close(ctypes.byref(result))
+
+
+def array_call(impl) -> _ArrayCall | None:
+    """An :class:`_ArrayCall` for MediaPipe HandLandmarker ``impl``, if this mediapipe
+    has the members it needs."""
+    try:
+        from mediapipe.tasks.python.vision import hand_landmarker
+
+        close = impl._lib._lib.MpHandLandmarkerCloseResult
+        return _ArrayCall(impl, hand_landmarker.MpHandLandmarkerResultC, close)
+    except AttributeError:
+        return None
+
+
+def hand_centre(landmarks: np.ndarray) -> np.ndarray:
+    """The mean of the landmarks' (x, y): ``landmarks[:, :2].mean(axis=0)``, the same
+    value without the wrapper of ``.mean()`` (every hand of every frame)."""
+    return np.add.reduce(landmarks[:, :2], axis=0) / len(landmarks)
+
+
 def label_hands(
     landmarks: list[np.ndarray],
     world: list[np.ndarray],
@@ -81,7 +228,7 @@ def label_hands(
     """Per-hand arrays + MediaPipe's labels -> operator-labelled observations kept stable
     by ``continuity``, sorted Left first."""
     labels = [operator_label(name, mirror=mirror) for name in mediapipe_labels]
-    centres = [lm[:, :2].mean(axis=0) for lm in landmarks]
+    centres = [hand_centre(lm) for lm in landmarks]
     labels = continuity.assign(labels, scores, centres, float(t_ms))
     hands = [
         HandObservation(
@@ -121,6 +268,7 @@ class QuietLandmarker:
         with quiet_native():
             self._impl = create()
         self._noisy = self.NOISY_FRAMES
+        self._arrays = array_call(self._impl)
 
     def _call(self, method, *args):
         if self._noisy <= 0:
@@ -132,10 +280,18 @@ class QuietLandmarker:
     def detect_for_video(self, image, timestamp_ms: int):
         return self._call(self._impl.detect_for_video, image, timestamp_ms)
 
+    def hands_for_video(self, image, timestamp_ms: int) -> LandmarkerHands:
+        """``detect_for_video`` as :class:`LandmarkerHands` (read from the C result
+        directly where this mediapipe allows it, see :class:`_ArrayCall`)."""
+        if self._noisy > 0 or self._arrays is None:
+            return LandmarkerHands.of(self.detect_for_video(image, timestamp_ms))
+        return self._arrays(image, timestamp_ms)
+
     def detect(self, image):
         return self._call(self._impl.detect, image)
 
     def close(self) -> None:
+        self._arrays = None
         with quiet_native():
             self._impl.close()
 
