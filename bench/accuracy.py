@@ -142,9 +142,12 @@ def run_lopo(args: argparse.Namespace) -> int:
     options = TrainingOptions(
         model=args.model, seed=args.seed, epochs=args.epochs or None,
         thumb_over_fists=args.thumb_over_fists, check_middle_finger=args.check_middle_finger,
+        registry_data=args.registry_data,
     )  # fmt: skip
     begin = time.monotonic()
-    corpus = sources.corpus(args.data, check_middle_finger=args.check_middle_finger)
+    corpus = sources.corpus(
+        args.data, check_middle_finger=args.check_middle_finger, registry_data=args.registry_data
+    )
     pool = lopo.Pool.build(corpus, options)
     persons = args.persons.split(",") if args.persons else lopo.test_persons(corpus)
     print(f"model {args.model}: {len(corpus)} corpus rows, training pool {len(pool.data)}, "
@@ -243,6 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         "--check-middle-finger",
         action="store_true",
         help="the corpus with `--check-middle-finger` (issue 13, wave 4)",
+    )
+    p.add_argument(
+        "--registry-data",
+        action="store_true",
+        help="the corpus with `gesture-daemon train --registry-data` (issue 13, wave 5)",
     )
     p.add_argument("--save", type=Path, help="write the predictions (.npz) for `report`")
     p.add_argument("--json", type=Path, help="write the tables as JSON")

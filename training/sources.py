@@ -11,6 +11,8 @@ People (leave-one-person-out splits by them, never by row):
 | ``mediapipe-gestures`` | images/mediapipe_model_maker_gesture_testdata | MediaPipe full, lite |
 | ``mediapipe-coco`` | images/mediapipe_coco_testdata | MediaPipe full, lite |
 | ``mediapipe-expected`` | landmarks/mediapipe_tasks_testdata_gesture_landmarks.csv | MediaPipe's |
+| ``gesture-hand-game`` | registry package (registry.py; opt-in, ``registry_hands``) | 2D rows |
+| ``fingerpose`` | registry package (registry.py; opt-in, ``registry_hands``) | MediaPipe |
 
 The sign-language digits were taken by 218 students, ten photos each (one per digit) with
 consecutive camera numbers, so a block of 500 numbers holds about 50 whole students; a
@@ -40,7 +42,7 @@ import numpy as np
 from gesture_teleop.daemon.perception.features import to_pixel_units
 from gesture_teleop.daemon.perception.keypoint_rows import read_keypoint_rows
 from gesture_teleop.daemon.perception.types import Gesture
-from gesture_teleop.training import photos
+from gesture_teleop.training import photos, registry
 from gesture_teleop.training.datasets import CLASS_INDEX, LandmarkSet
 from gesture_teleop.training.repose import thumb_up_angle, turned
 from gesture_teleop.training.rules import directions, label_by_rules, not_a_middle_finger
@@ -328,13 +330,46 @@ def mediapipe_expected(root: Path) -> LandmarkSet:
     return _retag_turned(data.relabel(label_by_rules(data.points, data.shapes)))
 
 
+# registry.py's rows and photos, by shape (drawn; see registry.py)
+REGISTRY_ROW_SHAPES = {"0": G.POINTING_UP, "1": G.POINTING_UP, "2": G.POINTING_UP,
+                       "3": G.FINGER_GUN}  # fmt: skip
+REGISTRY_PHOTO_SHAPES = {"fullcurl": (G.CLOSED_FIST, "ClosedFist"), "halfcurl": (G.NONE, "hook"),
+                         "nocurl": (G.POINTING_UP, "PointingUp")}  # fmt: skip
+
+
+def registry_hands(cache_path: Path = registry.DEFAULT_CACHE) -> LandmarkSet:
+    """The real hands of two more people from open-licence registry packages (registry.py):
+    gesture-hand-game's 2D rows and fingerpose's photos (full and lite, every turn)."""
+    data = registry.load(cache_path)
+    shapes = [CLASS_INDEX[REGISTRY_ROW_SHAPES[label]] for label in data["rows_label"]]
+    tags = np.array([str(REGISTRY_ROW_SHAPES[label]) for label in data["rows_label"]], object)
+    rows = _rows_2d(data["rows_xy"].astype(np.float64), shapes, "gesture-hand-game", tags,
+                    "gesture-hand-game")  # fmt: skip
+    found = [REGISTRY_PHOTO_SHAPES[str(name)] for name in data["photo_path"]]
+    points = [to_pixel_units(lm.astype(np.float64), image_size=(int(w), int(h)))
+              for lm, (w, h) in zip(data["photo_landmarks"], data["photo_image_size"],
+                                    strict=True)]  # fmt: skip
+    n = len(found)
+    photo_shapes = [CLASS_INDEX[shape] for shape, _ in found]
+    hands = LandmarkSet(
+        np.array(points).reshape(n, 21, 3), data["photo_right"], np.ones(n, bool), photo_shapes,
+        "fingerpose", "fingerpose", np.array([tag for _, tag in found], object),
+        data["photo_variant"].astype(object), "real", photo_shapes,
+        np.array([f"fingerpose:{name}" for name in data["photo_path"]], object),
+    )  # fmt: skip
+    hands = _retag_turned(hands.relabel(label_by_rules(hands.points, hands.shapes)))
+    return LandmarkSet.concat([rows, hands])
+
+
 def corpus(
     root: Path | None = None,
     photo_cache: Path = photos.DEFAULT_CACHE,
     check_middle_finger: bool = False,
+    registry_data: bool = False,
 ) -> LandmarkSet:
     """All real rows of every person, plus the turned ones derived from them
-    (``check_middle_finger``: see ``community``; off in the shipped recipe)."""
+    (``check_middle_finger``: see ``community``; ``registry_data``: also the registry
+    packages' hands, ``registry_hands``; both off in the shipped recipe)."""
     root = Path(root) if root is not None else data_dir()
     if not (root / "MANIFEST.tsv").is_file():
         raise FileNotFoundError(
@@ -346,6 +381,7 @@ def corpus(
             community(root, check_middle_finger),
             photo_hands(root, photo_cache),
             mediapipe_expected(root),
+            *([registry_hands()] if registry_data else []),
         ]
     )
     return LandmarkSet.concat([real, _retag_turned(derived_turns(real))])

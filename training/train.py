@@ -71,6 +71,8 @@ class TrainingOptions:
     # issue 13, wave 4 (off in the shipped recipe: docs/GESTURES.md "Wave 4", full LOPO):
     thumb_over_fists: bool = False  # synthetic thumb-over fists, fours with the thumb tucked
     check_middle_finger: bool = False  # drop community "middle finger" rows not shaped so
+    # issue 13, wave 5 (off in the shipped recipe: docs/GESTURES.md "Wave 5"):
+    registry_data: bool = False  # the registry packages' hands of two more people
     mlp: TrainConfig = field(default_factory=TrainConfig)  # optimiser settings
 
     def __post_init__(self) -> None:
@@ -174,7 +176,14 @@ def real_rows(
     if options.orientation_rules:
         sets = [apply_orientation_rules(s) for s in sets]
     if shared_data is not None:
-        sets.insert(0, sources.corpus(shared_data, check_middle_finger=options.check_middle_finger))
+        sets.insert(
+            0,
+            sources.corpus(
+                shared_data,
+                check_middle_finger=options.check_middle_finger,
+                registry_data=options.registry_data,
+            ),
+        )
     return datasets.LandmarkSet.concat(sets)
 
 
@@ -302,7 +311,11 @@ def train_classifier(
         },
         "train_accuracy": float((predicted == data.labels).mean()),
     }
-    for name in ("thumb_over_fists", "check_middle_finger"):  # recorded only when on: the
+    for name in (
+        "thumb_over_fists",
+        "check_middle_finger",
+        "registry_data",
+    ):  # recorded only when on: the
         if getattr(opts, name):  # shipped files' bytes (and their repro check) stay as they are
             summary[name] = True
     classifier.metadata = summary

@@ -92,6 +92,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "not in the shipped recipe)",
     )
     parser.add_argument(
+        "--registry-data",
+        action="store_true",
+        help="also train on the real hands of two more people shipped in open-licence "
+        "registry packages (training/registry.py; issue 13, wave 5; not in the shipped recipe)",
+    )
+    parser.add_argument(
         "--epochs", type=int, default=None, help="override the model's epochs (40 / 30)"
     )
     parser.add_argument("--seed", type=int, default=0)
@@ -131,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
             epochs=args.epochs,
             thumb_over_fists=args.thumb_over_fists,
             check_middle_finger=args.check_middle_finger,
+            registry_data=args.registry_data,
         )
         if args.shared_data is not None and not (args.shared_data / "MANIFEST.tsv").is_file():
             raise ValueError(f"--shared-data {args.shared_data}: no MANIFEST.tsv there")

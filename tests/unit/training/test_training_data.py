@@ -98,6 +98,37 @@ def test_turned_thumbs_and_guns(corpus: LandmarkSet) -> None:
     assert set(as_recorded.labels) == {IDX[G.NONE]}  # index up, thumb out: not PointingUp
 
 
+def test_registry_hands_are_two_more_people(corpus: LandmarkSet) -> None:
+    """The registry packages' hands (training/registry.py, wave 5): gesture-hand-game's
+    2D rows (index up -> PointingUp, down and sideways -> None, index sideways with the
+    thumb up -> FingerGun, a second person's) and fingerpose's photos (a real fist), each
+    person its own LOPO unit, opt-in: the shipped corpus has neither."""
+    extra = sources.registry_hands()
+    assert {"gesture-hand-game", "fingerpose"} == set(extra.person)
+    assert not set(extra.person) & set(corpus.person)
+    np.testing.assert_array_equal(extra.labels, label_by_rules(extra.points, extra.shapes))
+    rows = extra.take(extra.person == "gesture-hand-game")
+    counts = Counter(zip(rows.labels.tolist(), rows.tag.tolist(), strict=True))
+    assert counts[(IDX[G.POINTING_UP], "PointingUp")] == 100  # 50 rows, recorded + mirrored
+    assert counts[(IDX[G.NONE], "pointing down")] == 100
+    assert counts[(IDX[G.NONE], "pointing sideways")] == 100
+    assert 90 <= counts[(IDX[G.FINGER_GUN], "FingerGun")] <= 100  # a few ambiguous: dropped
+    photos = extra.take(extra.person == "fingerpose")
+    assert set(photos.variant) == {"full", "lite"}
+    assert Counter(photos.labels.tolist())[IDX[G.CLOSED_FIST]] == 12  # 6 turns x 2 models
+
+
+def test_registry_pickle_builds_data_only() -> None:
+    import pickle
+
+    from gesture_teleop.training import registry
+
+    xy, labels = registry.read_rows(pickle.dumps({"data": [[0.0] * 42], "labels": ["0"]}))
+    assert xy.shape == (1, 21, 2) and labels.tolist() == ["0"]
+    with pytest.raises(pickle.UnpicklingError, match="refusing"):
+        registry.read_rows(pickle.dumps({"data": Path("x"), "labels": []}))
+
+
 def test_turning_is_a_camera_roll() -> None:
     rng = np.random.default_rng(0)
     p = rng.normal(size=(4, 21, 3))
