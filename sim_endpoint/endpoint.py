@@ -269,7 +269,10 @@ class Endpoint:
         self.stats.ticks += 1
         if self.sim_time >= self._next_state - 1e-9:
             self._next_state += 1.0 / self.config.state_rate_hz
-            self.publish_state()
+            # the watchdog as this tick acted on it: a timeout that falls due during the
+            # step is braked for (and reported) from the next tick, so no state says
+            # TRIPPED while its base was still driven
+            self.publish_state(watchdog=wd)
         if self._next_snapshot is not None and self.sim_time >= self._next_snapshot - 1e-9:
             self._next_snapshot += self.config.snapshot_every_s
             self._snapshot_requested = True
@@ -279,7 +282,9 @@ class Endpoint:
         if self.view is not None:
             self.view.tick(self.world.client)
 
-    def publish_state(self) -> RobotState:
+    def publish_state(self, watchdog: WatchdogState | None = None) -> RobotState:
+        """Build and send a RobotState; ``watchdog`` is the state a tick acted on (default:
+        the watchdog now)."""
         self._state_seq += 1
         rejects = self.transport.rejects if self.transport is not None else RejectCounters()
         authority = self.authority.state(self.sim_time)
@@ -287,7 +292,7 @@ class Endpoint:
             self._lease_changed(authority.lease_holder)
         state = build_state(
             self.robot.read_state(),
-            watchdog=self.watchdog_state(),
+            watchdog=self.watchdog_state() if watchdog is None else watchdog,
             estop_engaged=self.estop.engaged,
             task_success=self.world.task_success(),
             rejected=rejects,
