@@ -125,8 +125,14 @@ def extract(rows_archive: Path, photo_archive: Path, hand_models: dict[str, Path
     images = {}
     with tarfile.open(photo_archive) as tgz:
         for name in PHOTO_MEMBERS:
-            raw = tgz.extractfile(f"package/assets/{name}.jpg").read()
-            images[name] = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+            member = tgz.extractfile(f"package/assets/{name}.jpg")
+            if member is None:
+                raise ValueError(f"{photo_archive.name}: assets/{name}.jpg is not a file")
+            raw = member.read()
+            image = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+            if image is None:
+                raise ValueError(f"{photo_archive.name}: assets/{name}.jpg does not decode")
+            images[name] = image
     photo: dict[str, list] = {k: [] for k in ("path", "variant", "rotation", "right")}
     photo |= {"landmarks": [], "image_size": []}
     for variant, model in hand_models.items():
@@ -160,15 +166,14 @@ def load(path: Path = DEFAULT_CACHE) -> dict[str, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gesture_teleop.daemon.perception.models import ensure_models
-    from gesture_teleop.training.photos import VARIANTS
+    from gesture_teleop.daemon.perception.models import VARIANTS, ensure_models
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_CACHE)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         rows, photos = fetch(ROWS_PACKAGE, Path(tmp)), fetch(PHOTO_PACKAGE, Path(tmp))
-        models = {v: ensure_models(variant=v).hand for v in VARIANTS}
+        models: dict[str, Path] = {v: ensure_models(variant=v).hand for v in VARIANTS}
         arrays = extract(rows, photos, models)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(args.out, **arrays)

@@ -350,7 +350,7 @@ def registry_hands(cache_path: Path = registry.DEFAULT_CACHE) -> LandmarkSet:
               for lm, (w, h) in zip(data["photo_landmarks"], data["photo_image_size"],
                                     strict=True)]  # fmt: skip
     n = len(found)
-    photo_shapes = [CLASS_INDEX[shape] for shape, _ in found]
+    photo_shapes = np.array([CLASS_INDEX[shape] for shape, _ in found], int)
     hands = LandmarkSet(
         np.array(points).reshape(n, 21, 3), data["photo_right"], np.ones(n, bool), photo_shapes,
         "fingerpose", "fingerpose", np.array([tag for _, tag in found], object),
