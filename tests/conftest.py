@@ -47,6 +47,10 @@ LIGHT = (
     "tests/integration/classifier/test_enrol_command.py",
     "tests/integration/classifier/test_shipped_model_accuracy.py",
     "tests/integration/daemon/test_daemon_deploy.py",
+    # the usage errors' exit status and line (no process gets as far as running)
+    "tests/integration/daemon/test_daemon_errors.py::test_every_bad_flag_or_key_is_one_line",
+    "tests/integration/daemon/test_daemon_errors.py::test_a_transport_that_cannot_open_is",
+    "tests/integration/daemon/test_daemon_errors.py::test_gesture_sim_flags_are_one_line",
     "tests/integration/operator/",
     "tests/integration/packaging/test_cli.py",
     "tests/integration/packaging/test_dependencies.py",
