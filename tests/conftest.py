@@ -66,6 +66,7 @@ LIGHT = (
 EXCLUSIVE = (
     "tests/hil/test_hil_authority.py::test_a_second_sender_cannot_take_over_a_live_operator",
     "tests/hil/test_hil_camera_reconnect.py",
+    "tests/hil/test_hil_failsafe.py::test_a_crash_line_mid_drive_is_skipped",
     "tests/hil/test_hil_faults.py::test_flood_of_bad_frames_changes_nothing",
     "tests/hil/test_hil_husky.py",
     "tests/hil/test_hil_kinova.py",
